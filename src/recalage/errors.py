@@ -1,0 +1,69 @@
+"""Exceptions raised by recalage for bad input, with the item they concern."""
+
+from __future__ import annotations
+
+
+class RecalageError(Exception):
+    """Base class of every error that recalage raises on purpose."""
+
+
+class InputError(RecalageError, ValueError):
+    """Bad user input: a malformed file, an unknown node, NaN, a wrong shape.
+
+    The message names the file and line, the key, or the array concerned.
+    """
+
+    def __init__(self, message: str, *, source: str | None = None, line: int | None = None):
+        where = ""
+        if source is not None:
+            where = f"{source}"
+            if line is not None:
+                where += f", line {line}"
+            where += ": "
+        super().__init__(where + message)
+        self.source = source
+        self.line = line
+
+
+class ModelError(RecalageError, ValueError):
+    """A model that cannot be analysed: singular, unconstrained DOF, inconsistent pieces."""
+
+
+class MissingDependencyError(RecalageError, ImportError):
+    """An optional package is needed for the requested feature."""
+
+    def __init__(self, package: str, feature: str, extra: str | None = None):
+        hint = f"pip install '{package}'" if extra is None else f"pip install 'recalage[{extra}]'"
+        super().__init__(f"{feature} needs the optional package '{package}': {hint}")
+
+
+def check_array(name: str, a, shape: tuple, dtype_kind: str | None = None, finite: bool = True):
+    """Validate an array's shape (None = any size) and finiteness; return it as ndarray.
+
+    Parameters
+    ----------
+    name : str
+        Name used in the error message.
+    a : array_like
+    shape : tuple of int or None
+        Expected shape, ``None`` for a free dimension.
+    dtype_kind : str, optional
+        Allowed numpy kinds, e.g. ``"fc"`` for real or complex, ``"iu"`` for integers.
+    finite : bool
+        Reject NaN and infinities.
+    """
+    import numpy as np
+
+    arr = np.asarray(a)
+    if arr.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, arr.shape)):
+        want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+        raise InputError(f"array '{name}' has shape {arr.shape}, expected {want}")
+    if dtype_kind is not None and arr.dtype.kind not in dtype_kind:
+        if dtype_kind == "iu" and arr.dtype.kind == "f" and arr.size and np.all(arr == np.round(arr)):
+            arr = arr.astype(np.int64)
+        elif not (arr.size == 0):
+            raise InputError(f"array '{name}' has dtype {arr.dtype}, expected kind '{dtype_kind}'")
+    if finite and arr.dtype.kind in "fc" and arr.size and not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputError(f"array '{name}' has a non-finite value at index {tuple(int(i) for i in bad)}")
+    return arr

@@ -1,0 +1,17 @@
+"""Finite-element core: elements, DOF numbering, constraints, factorisations, modes."""
+
+from .beam2d import beam2d
+from .block import ElementBlock
+from .constraints import RigidLink
+from .dofs import COMPONENT_NAMES, DofMap
+from .eigen import Modes, modes
+from .frame3d import frame3d
+from .linalg import default_solver, factorize
+from .masses import point_masses
+from .springs import ground_springs, node_springs
+from .stack import ElementStack
+
+__all__ = [
+    "COMPONENT_NAMES", "DofMap", "ElementBlock", "ElementStack", "Modes", "RigidLink", "beam2d",
+    "default_solver", "factorize", "frame3d", "ground_springs", "modes", "node_springs", "point_masses",
+]

@@ -1,0 +1,166 @@
+"""Sparse factorisations: PARDISO (pypardiso, pip) when it is installed, SuperLU otherwise.
+
+Measured on this kind of machine (docs/solvers.md): PARDISO factorises a 30k-DOF stiffness 10-15x
+faster than SuperLU and handles the 2n x 2n symmetric indefinite CRE systems; SuperLU is the
+always-available fallback.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import ModelError
+
+log = logging.getLogger(__name__)
+
+SOLVERS = ("auto", "pardiso", "superlu")
+
+
+class Factorization(Protocol):
+    """A factorised square matrix."""
+
+    def solve(self, b: np.ndarray) -> np.ndarray:  # pragma: no cover - protocol
+        """Solve ``A x = b`` for real or complex ``b`` of shape (n,) or (n, k)."""
+
+
+def pardiso_available() -> bool:
+    """True when pypardiso imports and finds MKL."""
+    try:
+        import pypardiso  # noqa: F401
+    except Exception:  # ImportError, or MKL not found
+        return False
+    return True
+
+
+def default_solver() -> str:
+    """Name of the solver that ``solver="auto"`` picks."""
+    return "pardiso" if pardiso_available() else "superlu"
+
+
+def _with_diagonal(a: sp.spmatrix) -> sp.csr_matrix:
+    """Upper triangle in CSR with every diagonal entry stored (PARDISO's symmetric input)."""
+    a = sp.triu(a, format="coo")
+    n = a.shape[0]
+    rows = np.concatenate([a.row, np.arange(n)])
+    cols = np.concatenate([a.col, np.arange(n)])
+    vals = np.concatenate([a.data, np.zeros(n)])
+    out = sp.coo_matrix((vals, (rows, cols)), shape=a.shape).tocsr()
+    out.sort_indices()
+    return out
+
+
+class _Pardiso:
+    def __init__(self, a: sp.spmatrix, positive: bool, symmetric: bool):
+        import pypardiso
+
+        if symmetric:
+            self.mtype = 2 if positive else -2
+            self.a = _with_diagonal(a)
+        else:
+            self.mtype = 11
+            self.a = sp.csr_matrix(a)
+            self.a.sort_indices()
+        self.solver = pypardiso.PyPardisoSolver(mtype=self.mtype)
+        # iparm(11), (13): scaling and weighted matching help symmetric indefinite saddle systems
+        if self.mtype == -2:
+            self.solver.set_iparm(10, 1)
+            self.solver.set_iparm(12, 1)
+        try:
+            self.solver.factorize(self.a)
+        except Exception as exc:  # PyPardisoError carries the code
+            raise ModelError(f"PARDISO could not factorise the matrix (n={a.shape[0]}): {exc}") from exc
+        if self.mtype == 2 and self.solver.get_iparm(29) != 0:
+            raise ModelError("matrix is not positive definite (PARDISO found a zero or negative pivot)")
+
+    def solve(self, b):
+        b = np.asarray(b)
+        if np.iscomplexobj(b):
+            return self._solve_real(b.real) + 1j * self._solve_real(b.imag)
+        return self._solve_real(b)
+
+    def _solve_real(self, b):
+        x = self.solver.solve(self.a, np.asarray(b, dtype=float))
+        return x
+
+    def __del__(self):
+        with contextlib.suppress(Exception):
+            self.solver.free_memory(everything=True)
+
+
+class _SuperLU:
+    def __init__(self, a: sp.spmatrix):
+        try:
+            self.lu = spla.splu(sp.csc_matrix(a), permc_spec="MMD_AT_PLUS_A")
+        except RuntimeError as exc:
+            raise ModelError(f"SuperLU: the matrix (n={a.shape[0]}) is singular: {exc}") from exc
+
+    def solve(self, b):
+        b = np.asarray(b)
+        if np.iscomplexobj(b):
+            return self.lu.solve(np.ascontiguousarray(b.real)) + 1j * self.lu.solve(np.ascontiguousarray(b.imag))
+        return self.lu.solve(b)
+
+
+def factorize(a: sp.spmatrix, *, symmetric: bool = True, positive: bool = False,
+              solver: str = "auto") -> Factorization:
+    """Factorise a sparse square matrix.
+
+    Parameters
+    ----------
+    a : sparse matrix, shape (n, n)
+    symmetric : bool
+        ``a`` is symmetric (only its upper triangle is used by PARDISO).
+    positive : bool
+        ``a`` is symmetric positive definite.
+    solver : {"auto", "pardiso", "superlu"}
+
+    Returns
+    -------
+    Factorization
+        Object with ``solve(b)``.
+    """
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver '{solver}', expected one of {SOLVERS}")
+    if solver == "auto":
+        solver = default_solver()
+    if solver == "pardiso":
+        if not pardiso_available():
+            raise ModelError("solver 'pardiso' requested but pypardiso is not installed (pip install pypardiso)")
+        return _Pardiso(a, positive, symmetric)
+    return _SuperLU(a)
+
+
+@contextlib.contextmanager
+def single_thread_blas():
+    """Limit the OpenBLAS that ARPACK calls to one thread (2-3x faster eigsh here).
+
+    MKL, used by PARDISO, keeps its threads. Without threadpoolctl this does nothing.
+    """
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        yield
+        return
+    ctl = ThreadpoolController().select(internal_api="openblas")
+    with ctl.limit(limits=1):
+        yield
+
+
+def symmetric_scaling(a: sp.spmatrix) -> np.ndarray:
+    """Diagonal scaling ``s`` such that ``diag(s) a diag(s)`` has entries of order one.
+
+    Uses the diagonal where it is non-zero and the row's largest entry elsewhere.
+    """
+    a = sp.csr_matrix(a)
+    d = np.abs(a.diagonal())
+    rowmax = np.asarray(abs(a).max(axis=1).todense()).ravel()
+    ref = np.where(d > 1e-12 * rowmax, d, rowmax)
+    if np.any(ref == 0):
+        raise ModelError(f"matrix has {int(np.sum(ref == 0))} empty rows (unconnected DOF)")
+    return 1.0 / np.sqrt(ref)

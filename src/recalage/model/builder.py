@@ -1,0 +1,285 @@
+"""Building a :class:`Model` from nodes, element blocks, constraints and parameter specs."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError, ModelError
+from ..fe.block import ElementBlock
+from ..fe.constraints import RigidLink, transformation
+from ..fe.dofs import DofMap
+from ..fe.stack import ElementStack, concatenate
+from .model import ElementTable, Model, Piece
+from .parameters import Parameter, Term
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """How a named parameter acts on the pieces of one substructure.
+
+    Attributes
+    ----------
+    name : str
+    substructure : str
+    kind : str
+        ``"stiffness_factor"`` (acts on K), ``"mass_factor"`` (on M), or ``"property"``.
+    matrix : {"K", "M"}, optional
+        For a property: which matrix it scales (default K).
+    pieces : tuple of str, optional
+        Names of the pieces it scales (e.g. ``("bending",)``, ``("T1",)``); default all of the
+        substructure's pieces of that matrix.
+    property_name : str, optional
+        Element property holding the reference value (e.g. ``"E"``); the reference is read from
+        the elements when ``reference`` is not given.
+    value, reference : float, optional
+        Initial value, and the value the pieces were computed with (factor = (value/reference)^a).
+    exponent : float
+        a in the power law (3 for a bending piece against a thickness, say).
+    lower, upper : float, optional
+        Bounds; default value/100 .. value*100 for positive values.
+    unit : str
+    """
+
+    name: str
+    substructure: str
+    kind: str = "stiffness_factor"
+    matrix: str | None = None
+    pieces: tuple | None = None
+    property_name: str | None = None
+    value: float | None = None
+    reference: float | None = None
+    exponent: float = 1.0
+    lower: float | None = None
+    upper: float | None = None
+    unit: str = ""
+
+
+class ModelBuilder:
+    """Collects nodes, element blocks and constraints; :meth:`build` returns a frozen Model."""
+
+    def __init__(self, name: str = ""):
+        self.name = name
+        self._node_ids: list[np.ndarray] = []
+        self._coords: list[np.ndarray] = []
+        self.blocks: list[ElementBlock] = []
+        self._fixed: list[tuple[np.ndarray, np.ndarray]] = []
+        self.links: list[RigidLink] = []
+
+    # ------------------------------------------------------------------ input
+    def add_nodes(self, ids, coords) -> "ModelBuilder":
+        """Add nodes; ``coords`` shape (n, 3) [m] (or (n, 2), z = 0)."""
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        xyz = np.atleast_2d(np.asarray(coords, dtype=float))
+        if xyz.shape[1] == 2:
+            xyz = np.column_stack([xyz, np.zeros(len(xyz))])
+        if xyz.shape != (len(ids), 3):
+            raise InputError(f"array 'coords' has shape {xyz.shape}, expected ({len(ids)}, 3)")
+        if not np.all(np.isfinite(xyz)):
+            raise InputError(f"node {int(ids[np.argmax(~np.isfinite(xyz).all(axis=1))])} has a non-finite coordinate")
+        self._node_ids.append(ids)
+        self._coords.append(xyz)
+        return self
+
+    def node_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sorted node ids and their coordinates; duplicate ids raise InputError."""
+        if not self._node_ids:
+            return np.zeros(0, np.int64), np.zeros((0, 3))
+        ids = np.concatenate(self._node_ids)
+        xyz = np.concatenate(self._coords)
+        order = np.argsort(ids, kind="stable")
+        ids, xyz = ids[order], xyz[order]
+        d = np.nonzero(np.diff(ids) == 0)[0]
+        if d.size:
+            raise InputError(f"node {int(ids[d[0]])} is defined twice")
+        return ids, xyz
+
+    def coordinates(self, node_ids) -> np.ndarray:
+        """Coordinates of node ids, shape (..., 3)."""
+        ids, xyz = self.node_table()
+        q = np.asarray(node_ids, dtype=np.int64)
+        pos = np.clip(np.searchsorted(ids, q), 0, max(len(ids) - 1, 0))
+        bad = (len(ids) == 0) | (ids[pos] != q)
+        if np.any(bad):
+            raise InputError(f"node {int(q[bad].ravel()[0])} is used but not defined")
+        return xyz[pos]
+
+    def add_block(self, block: ElementBlock) -> "ModelBuilder":
+        self.blocks.append(block)
+        return self
+
+    def fix(self, node_ids, components=(0, 1, 2, 3, 4, 5)) -> "ModelBuilder":
+        """Fix components (0..5 = T1..R3) of nodes."""
+        n = np.atleast_1d(np.asarray(node_ids, dtype=np.int64))
+        self._fixed.append((n, np.atleast_1d(np.asarray(components, dtype=np.int64))))
+        return self
+
+    def add_rigid_link(self, master: int, slaves, components=(0, 1, 2, 3, 4, 5)) -> "ModelBuilder":
+        self.links.append(RigidLink(int(master), tuple(int(s) for s in np.atleast_1d(slaves)), tuple(components)))
+        return self
+
+    # ------------------------------------------------------------------ build
+    def build(self, parameters: list[ParameterSpec] | str = "factors", *, autospc: bool = True) -> Model:
+        """Number the DOFs, apply constraints, group pieces by substructure, map parameters.
+
+        Parameters
+        ----------
+        parameters : list of ParameterSpec, or "factors" or "none"
+            "factors": a stiffness factor ``K_<sub>`` and a mass factor ``M_<sub>`` for every
+            substructure that has stiffness or mass.
+        autospc : bool
+            Remove free DOFs that carry neither stiffness nor mass (as Nastran's AUTOSPC).
+        """
+        ids, xyz = self.node_table()
+        if not self.blocks:
+            raise ModelError("the model has no elements")
+        # element DOF codes
+        codes_per_block = []
+        for b in self.blocks:
+            ni = np.searchsorted(ids, b.nodes)
+            ni = np.clip(ni, 0, len(ids) - 1)
+            bad = ids[ni] != b.nodes
+            if np.any(bad):
+                r = np.argwhere(bad)[0]
+                raise InputError(
+                    f"{b.kind} element {int(b.element_ids[r[0]])} uses node {int(b.nodes[tuple(r)])}, which is not defined"
+                )
+            codes_per_block.append(6 * ni[:, b.dof_node] + b.dof_comp[None, :])
+        used = [c.ravel() for c in codes_per_block]
+        idx = {int(v): i for i, v in enumerate(ids)}
+        for link in self.links:
+            if link.master not in idx:
+                raise InputError(f"rigid link: master node {link.master} does not exist")
+            used.append(6 * idx[link.master] + np.arange(6))
+        raw = np.unique(np.concatenate(used))
+        fixed = []
+        for n, comps in self._fixed:
+            for nid in n:
+                if int(nid) not in idx:
+                    raise InputError(f"constraint on node {int(nid)}, which does not exist")
+                fixed.extend(6 * idx[int(nid)] + comps)
+        free, T = transformation(raw, ids, xyz, np.asarray(fixed, dtype=np.int64), self.links)
+
+        # element table
+        all_ids = np.concatenate([b.element_ids for b in self.blocks])
+        kinds = np.concatenate([np.full(b.n_elem, b.kind, dtype=object) for b in self.blocks])
+        groups = np.concatenate([b.group for b in self.blocks])
+        subs = tuple(dict.fromkeys(str(g) for g in groups))
+        sub_index = {s: i for i, s in enumerate(subs)}
+        elem_sub = np.array([sub_index[str(g)] for g in groups], dtype=np.int64)
+        nodes = tuple(row for b in self.blocks for row in b.nodes)
+        kid = np.stack([kinds.astype(str), all_ids.astype(str)], axis=1)
+        _, first = np.unique(kid, axis=0, return_index=True)
+        if first.size != all_ids.size:
+            dup = np.setdiff1d(np.arange(all_ids.size), first)[0]
+            raise InputError(f"{kinds[dup]} element {int(all_ids[dup])} is defined twice")
+        table = ElementTable(all_ids, kinds, elem_sub, nodes)
+
+        # pieces: (substructure, kind, piece name) -> stacks (raw DOF indices)
+        offsets = np.cumsum([0] + [b.n_elem for b in self.blocks])
+        k_groups: dict[tuple, list[ElementStack]] = {}
+        m_groups: dict[tuple, list[ElementStack]] = {}
+        self._props: dict[tuple, list[np.ndarray]] = {}
+        for bi, b in enumerate(self.blocks):
+            dofs = np.searchsorted(raw, codes_per_block[bi])
+            rows = np.arange(offsets[bi], offsets[bi + 1])
+            bsub = elem_sub[rows]
+            for s in np.unique(bsub):
+                mask = bsub == s
+                for store, mats in ((k_groups, b.k), (m_groups, b.m)):
+                    for pname, a in mats.items():
+                        st = ElementStack(rows[mask], dofs[mask], a[mask])
+                        store.setdefault((int(s), b.kind, pname), []).append(st)
+                for prop, vals in b.properties.items():
+                    self._props.setdefault((int(s), prop), []).append(np.asarray(vals)[mask])
+
+        def make(store):
+            out = []
+            for (s, kind, pname), stacks in store.items():
+                st = concatenate(stacks) if len(stacks) > 1 else stacks[0]
+                a_raw = st.assemble(len(raw))
+                a = (T.T @ a_raw @ T).tocsr()
+                a.sum_duplicates()
+                out.append(Piece(f"{subs[s]}/{kind}/{pname}", s, a, st))
+            return tuple(out)
+
+        k_pieces, m_pieces = make(k_groups), make(m_groups)
+
+        if autospc:
+            dk = np.zeros(T.shape[1])
+            for p in k_pieces + m_pieces:
+                dk += np.abs(p.matrix.diagonal())
+            keep = np.nonzero(dk > 0)[0]
+            if keep.size < T.shape[1]:
+                labels = np.column_stack([ids[raw[free] // 6], raw[free] % 6 + 1])
+                dropped = labels[dk <= 0]
+                log.info("AUTOSPC: %d DOF without stiffness or mass removed (first: node %d C%d)",
+                         len(dropped), dropped[0, 0], dropped[0, 1])
+                T = T[:, keep].tocsr()
+                free = free[keep]
+                k_pieces = tuple(Piece(p.name, p.substructure, p.matrix[keep][:, keep].tocsr(), p.stack)
+                                 for p in k_pieces)
+                m_pieces = tuple(Piece(p.name, p.substructure, p.matrix[keep][:, keep].tocsr(), p.stack)
+                                 for p in m_pieces)
+        dofmap = DofMap(ids, xyz, raw, free, sp.csr_matrix(T))
+
+        params, terms = self._parameters(parameters, subs, k_pieces, m_pieces)
+        return Model(dofmap, k_pieces, m_pieces, tuple(params), tuple(terms), subs, table, self.name)
+
+    def _parameters(self, parameters, subs, k_pieces, m_pieces):
+        if isinstance(parameters, str):
+            if parameters == "none":
+                return [], []
+            if parameters != "factors":
+                raise InputError(f"parameters must be a list of ParameterSpec, 'factors' or 'none', not {parameters!r}")
+            specs = []
+            for i, s in enumerate(subs):
+                if any(p.substructure == i for p in k_pieces):
+                    specs.append(ParameterSpec(f"K_{s}", s, "stiffness_factor"))
+                if any(p.substructure == i for p in m_pieces):
+                    specs.append(ParameterSpec(f"M_{s}", s, "mass_factor"))
+        else:
+            specs = list(parameters)
+        params, terms = [], []
+        for j, sp_ in enumerate(specs):
+            if sp_.substructure not in subs:
+                import difflib
+
+                near = difflib.get_close_matches(sp_.substructure, list(subs), n=3)
+                raise InputError(f"parameter '{sp_.name}': unknown substructure '{sp_.substructure}'"
+                                 + (f"; did you mean {near}?" if near else ""))
+            s = subs.index(sp_.substructure)
+            matrix = sp_.matrix or ("M" if sp_.kind == "mass_factor" else "K")
+            pieces = k_pieces if matrix == "K" else m_pieces
+            sel = [q for q, p in enumerate(pieces) if p.substructure == s
+                   and (sp_.pieces is None or p.name.rsplit("/", 1)[-1] in sp_.pieces)]
+            if not sel:
+                raise InputError(f"parameter '{sp_.name}': substructure '{sp_.substructure}' has no "
+                                 f"{matrix} piece{'' if sp_.pieces is None else ' named ' + str(sp_.pieces)}")
+            if sp_.kind == "property":
+                ref = sp_.reference
+                if ref is None:
+                    if sp_.property_name is None:
+                        raise InputError(f"parameter '{sp_.name}': a property needs a reference or property_name")
+                    vals = np.concatenate(self._props.get((s, sp_.property_name), [np.zeros(0)]))
+                    if vals.size == 0:
+                        raise InputError(f"parameter '{sp_.name}': no element of '{sp_.substructure}' has "
+                                         f"property '{sp_.property_name}'")
+                    if np.ptp(vals) > 1e-12 * np.abs(vals).max():
+                        raise InputError(f"parameter '{sp_.name}': property '{sp_.property_name}' varies in "
+                                         f"'{sp_.substructure}'; give a factor instead")
+                    ref = float(vals[0])
+                value = ref if sp_.value is None else sp_.value
+            else:
+                ref = 1.0
+                value = 1.0 if sp_.value is None else sp_.value
+            lo = sp_.lower if sp_.lower is not None else (value / 100 if value > 0 else value * 100 - 1)
+            hi = sp_.upper if sp_.upper is not None else (value * 100 if value > 0 else value / 100 + 1)
+            params.append(Parameter(sp_.name, float(value), float(lo), float(hi), sp_.kind, sp_.substructure, sp_.unit))
+            terms.append(Term(matrix, np.asarray(sel), np.array([j]), np.array([ref]), np.array([sp_.exponent])))
+        return params, terms
