@@ -62,6 +62,18 @@ def _bending_mass(n, L, mu):
     return base[None] * (mu * L / 420)[:, None, None] * Lm[:, :, None] * Lm[:, None, :]
 
 
+def _rotary_mass(n, L, rI):
+    """Rotary inertia of the section in one plane, order (w1, th1, w2, th2).
+
+    The section rotation is interpolated linearly between the nodal rotations (in a Timoshenko
+    element they are not the slope of w), so the kinetic energy converges to int rho I psi_t^2.
+    """
+    m = np.zeros((n, 4, 4))
+    m[:, 1, 1] = m[:, 3, 3] = rI * L / 3
+    m[:, 1, 3] = m[:, 3, 1] = rI * L / 6
+    return m
+
+
 def frame3d(
     element_ids,
     nodes,
@@ -99,7 +111,8 @@ def frame3d(
     rho : float or array_like
         Density [kg/m^3].
     timoshenko : bool
-        Add shear flexibility with shear areas ``k_y A`` and ``k_z A``.
+        Add shear flexibility with shear areas ``k_y A`` and ``k_z A``, and the rotary inertia
+        of the section (rho Iy, rho Iz) to the mass.
     lumped : bool
         Lumped mass: rho A L / 2 on each translation and rho (Iy + Iz) L / 2 on the torsion
         rotation; bending rotations carry no mass.
@@ -159,6 +172,13 @@ def frame3d(
             mt[:, i, j] = c * Ip * L / 6
         mt[np.ix_(np.arange(n), iy_, iy_)] = _bending_mass(n, L, mu)
         mt[np.ix_(np.arange(n), iz_, iz_)] = _bending_mass(n, L, mu) * sz[None, :, None] * sz[None, None, :]
+    if timoshenko:  # rotary inertia of the section belongs to Timoshenko's theory
+        if lumped:
+            for i, rI in ((4, rho * Iy), (10, rho * Iy), (5, rho * Iz), (11, rho * Iz)):
+                mt[:, i, i] += rI * L / 2
+        else:
+            mt[np.ix_(np.arange(n), iy_, iy_)] += _rotary_mass(n, L, rho * Iz)
+            mt[np.ix_(np.arange(n), iz_, iz_)] += _rotary_mass(n, L, rho * Iy) * sz[None, :, None] * sz[None, None, :]
     # to basic coordinates: T = blockdiag(R, R, R, R); k_basic = T^T k T
     T = np.zeros((n, 12, 12))
     for b in range(4):

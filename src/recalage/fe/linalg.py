@@ -19,7 +19,8 @@ from ..errors import ModelError
 
 log = logging.getLogger(__name__)
 
-SOLVERS = ("auto", "pardiso", "superlu")
+SOLVERS = ("auto", "pardiso", "superlu", "dense")
+DENSE_LIMIT = 1200
 
 
 class Factorization(Protocol):
@@ -93,6 +94,31 @@ class _Pardiso:
             self.solver.free_memory(everything=True)
 
 
+class _Dense:
+    def __init__(self, a, positive: bool):
+        import scipy.linalg as sla
+
+        a = a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
+        self.positive = positive
+        try:
+            if positive:
+                self.f = sla.cho_factor(a)
+            else:
+                self.f = sla.lu_factor(a, check_finite=True)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ModelError(f"dense factorisation failed (n={a.shape[0]}): {exc}") from exc
+        if not positive and np.any(np.diag(self.f[0]) == 0):
+            raise ModelError(f"the matrix (n={a.shape[0]}) is singular")
+
+    def solve(self, b):
+        import scipy.linalg as sla
+
+        b = np.asarray(b)
+        if self.positive:
+            return sla.cho_solve(self.f, b)
+        return sla.lu_solve(self.f, b)
+
+
 class _SuperLU:
     def __init__(self, a: sp.spmatrix):
         try:
@@ -118,7 +144,9 @@ def factorize(a: sp.spmatrix, *, symmetric: bool = True, positive: bool = False,
         ``a`` is symmetric (only its upper triangle is used by PARDISO).
     positive : bool
         ``a`` is symmetric positive definite.
-    solver : {"auto", "pardiso", "superlu"}
+    solver : {"auto", "pardiso", "superlu", "dense"}
+        "auto": dense LAPACK for a dense array or n <= 1200 (reduced models), else PARDISO when
+        installed, else SuperLU.
 
     Returns
     -------
@@ -128,7 +156,9 @@ def factorize(a: sp.spmatrix, *, symmetric: bool = True, positive: bool = False,
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver '{solver}', expected one of {SOLVERS}")
     if solver == "auto":
-        solver = default_solver()
+        solver = "dense" if (not sp.issparse(a) or a.shape[0] <= DENSE_LIMIT) else default_solver()
+    if solver == "dense":
+        return _Dense(a, positive and symmetric)
     if solver == "pardiso":
         if not pardiso_available():
             raise ModelError("solver 'pardiso' requested but pypardiso is not installed (pip install pypardiso)")

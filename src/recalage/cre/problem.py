@@ -1,0 +1,267 @@
+"""The CRE of a model against modal data: indicators (eqs. 9-20), cost J(k) and its gradient."""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..correlation.correlate import Correlation, correlate
+from ..executors import run_all
+from ..fe.eigen import modes
+from ..measurement.modal_data import ModalData
+from ..model.model import Model
+from .norms import measurement_norms
+from .settings import CRESettings
+from .system import ModeSolution, solve_mode
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CREResult:
+    """Indicators of the CRE of a model against a test.
+
+    Relative quantities are in units of xi_r^2 = xi^2 / D^2 (dimensionless); percentages as in
+    the paper: xi_j[%] = 100 sqrt(xi_r,j^2), xi_T[%] = 100 sqrt(sum_j z_j xi_r,j^2).
+
+    Attributes
+    ----------
+    mode_labels : ndarray of str, shape (N,)
+    f_test : ndarray, shape (N,)
+        Measured frequencies [Hz].
+    weights : ndarray, shape (N,)
+        z_j, summing to 1.
+    xi2, e2, D2 : ndarray, shape (N,)
+        CRE, modified CRE and normaliser of each mode (energy units, scale of the data).
+    substructures : tuple of str
+    substructure : ndarray, shape (n_sub, N)
+        Relative CRE of each substructure (eq. 12); columns add up to xi_r^2.
+    element_ids : ndarray, shape (n_elem,)
+    element : ndarray, shape (n_elem, N)
+        Relative CRE of each element (empty for a model without element matrices).
+    sensor_labels : ndarray of str, shape (m,)
+    sensor : ndarray, shape (m, N)
+        Sensor indicator (eq. 20), G_ss |(Pi U - Ut)_s|^2 / D^2.
+    U, V, W : ndarray, shape (n_dof, N)
+        Admissible fields.
+    correlation : Correlation or None
+        Model modes paired with the test modes (MAC, Delta f).
+    parameters : dict
+        Parameter values the result was computed at.
+    """
+
+    mode_labels: np.ndarray
+    f_test: np.ndarray
+    weights: np.ndarray
+    xi2: np.ndarray
+    e2: np.ndarray
+    D2: np.ndarray
+    substructures: tuple
+    substructure: np.ndarray
+    element_ids: np.ndarray
+    element: np.ndarray
+    sensor_labels: np.ndarray
+    sensor: np.ndarray
+    U: np.ndarray
+    V: np.ndarray
+    W: np.ndarray
+    correlation: Correlation | None
+    parameters: dict
+
+    # ------------------------------------------------------------------ derived indicators
+    @property
+    def xi_r2(self) -> np.ndarray:
+        """Relative CRE per mode, xi^2 / D^2, shape (N,)."""
+        return self.xi2 / self.D2
+
+    @property
+    def xi(self) -> np.ndarray:
+        """Per-mode CRE [%], 100 sqrt(xi_r^2)."""
+        return 100 * np.sqrt(np.clip(self.xi_r2, 0, None))
+
+    @property
+    def xi_T(self) -> float:
+        """Global CRE [%] over the modes (eq. 14)."""
+        return float(100 * np.sqrt(max(float(self.weights @ self.xi_r2), 0.0)))
+
+    @property
+    def J(self) -> float:
+        """Cost sum_j z_j e_j^2 / D_j^2 (eq. 16)."""
+        return float(self.weights @ (self.e2 / self.D2))
+
+    @property
+    def substructure_T(self) -> np.ndarray:
+        """Substructure contributions weighted over modes (eq. 15), shape (n_sub,)."""
+        return self.substructure @ self.weights
+
+    @property
+    def element_T(self) -> np.ndarray:
+        """Element contributions weighted over modes, shape (n_elem,)."""
+        return self.element @ self.weights if self.element.size else np.zeros(0)
+
+    @property
+    def sensor_T(self) -> np.ndarray:
+        """Sensor indicator weighted over modes, shape (m,)."""
+        return self.sensor @ self.weights
+
+    def mode_table_rows(self) -> list[dict]:
+        """Per mode: label, f_test, f_model, delta_f [%], MAC, xi [%] (None where unpaired)."""
+        rows = []
+        for j in range(self.f_test.shape[0]):
+            row = {"mode": str(self.mode_labels[j]), "f_test": float(self.f_test[j]), "f_model": None,
+                   "delta_f": None, "mac": None, "xi": float(self.xi[j])}
+            if self.correlation is not None:
+                p = self.correlation.pairing
+                hit = np.nonzero(p.test_index == j)[0]
+                if hit.size:
+                    k = hit[0]
+                    row.update(f_model=float(p.f_model[k]), delta_f=float(p.delta_f[k]), mac=float(p.mac[k]))
+            rows.append(row)
+        return rows
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary: xi_T, per-mode table, substructure and sensor contributions."""
+        return {
+            "xi_T": self.xi_T,
+            "J": self.J,
+            "modes": self.mode_table_rows(),
+            "substructures": {s: float(v) for s, v in zip(self.substructures, self.substructure_T)},
+            "sensors": {s: float(v) for s, v in zip(self.sensor_labels, self.sensor_T)},
+            "parameters": dict(self.parameters),
+        }
+
+
+@dataclass(frozen=True)
+class CostResult:
+    """J(k) = sum_j z_j e_j^2 / D_j^2 and its exact gradient.
+
+    Attributes
+    ----------
+    J : float
+    gradient : ndarray, shape (n_par,)
+        dJ/dk for every model parameter (in the parameters' own units).
+    xi_T : float
+        Global CRE [%] at these parameters.
+    e2, D2, xi2 : ndarray, shape (N,)
+    """
+
+    J: float
+    gradient: np.ndarray
+    xi_T: float
+    e2: np.ndarray
+    D2: np.ndarray
+    xi2: np.ndarray
+
+
+class CREProblem:
+    """A model paired with modal data and CRE settings.
+
+    The measurement norms G_j are computed once, at the model's parameter values when the
+    problem is created (or from ``norms``), and held fixed: J(k) and its gradient refer to them.
+
+    Parameters
+    ----------
+    model : Model
+    data : ModalData
+    settings : CRESettings, optional
+    norms : ndarray, shape (m, m) or (N, m, m), optional
+        User norm (with ``settings.norm == "user"``) or precomputed norms.
+    executor : concurrent.futures.Executor, optional
+        Runs the per-mode solves (sequential by default).
+    progress : callable, optional
+        ``progress(done, total)`` after each mode.
+    """
+
+    def __init__(self, model: Model, data: ModalData, settings: CRESettings | None = None, *,
+                 norms: np.ndarray | None = None, executor: Executor | None = None,
+                 progress: Callable[[int, int], None] | None = None):
+        self.model = model
+        self.data = data
+        self.settings = settings or CRESettings()
+        self.executor = executor
+        self.progress = progress
+        self.Pi = data.sensors.observation(model.dofmap)
+        self.ut = data.displacement_shapes()
+        if norms is not None and self.settings.norm != "user":
+            G = np.asarray(norms, float)
+            self.G = np.broadcast_to(G, (data.n_modes,) + G.shape[-2:]).copy()
+        else:
+            self.G = measurement_norms(model, data.sensors, self.Pi, data.omega, self.settings, user=norms)
+
+    def with_data(self, data: ModalData) -> "CREProblem":
+        """The same problem with other data (e.g. after a sensor correction); norms recomputed."""
+        return CREProblem(self.model, data, self.settings, executor=self.executor, progress=self.progress)
+
+    def _solve(self, values, gradient: bool, elements: bool) -> list[ModeSolution]:
+        m = self.model
+        v = m._values(values)
+        theta = m.theta(v)
+        K, M = m._k_sum(theta.k), m._m_sum(theta.m)
+        s = self.settings
+        tasks = [(m, theta, K, M, self.Pi, self.G[j], self.ut[:, j], float(self.data.omega[j]), s.c, s.gamma)
+                 for j in range(self.data.n_modes)]
+
+        def task(*args):
+            return solve_mode(*args, form=s.form, solver=s.solver, gradient=gradient, elements=elements)
+
+        out = run_all(self.executor, task, tasks)
+        if self.progress is not None:
+            for j in range(len(out)):
+                self.progress(j + 1, len(out))
+        return out
+
+    def evaluate(self, values=None, *, n_model_modes: int | None = None) -> CREResult:
+        """All indicators at the given parameter values (default: the model's).
+
+        Parameters
+        ----------
+        values : array_like or dict, optional
+        n_model_modes : int, optional
+            Model modes computed for the correlation (default N + max(4, N/2)); 0 skips it.
+        """
+        m = self.model
+        v = m._values(values)
+        sols = self._solve(v, gradient=False, elements=m.elements is not None)
+        D2 = np.array([s.D2 for s in sols])
+        sub = np.column_stack([m.substructure_sum(s.piece_k, "K") + m.substructure_sum(s.piece_m, "M")
+                               for s in sols]) / D2
+        if m.elements is not None:
+            elem = np.column_stack([s.element for s in sols]) / D2
+            eids = m.elements.ids
+        else:
+            elem = np.zeros((0, len(sols)))
+            eids = np.zeros(0, dtype=np.int64)
+        sens = np.column_stack([s.sensor for s in sols]) / D2
+        n_mod = self.data.n_modes + max(4, self.data.n_modes // 2) if n_model_modes is None else n_model_modes
+        corr = None
+        if n_mod:
+            mm = modes(m._k_sum(m.theta(v).k), m._m_sum(m.theta(v).m), min(n_mod, m.n_dof),
+                       solver=self.settings.solver if self.settings.solver != "dense" else "auto")
+            corr = correlate(self.Pi @ mm.shapes, mm.frequencies_hz, self.data)
+        return CREResult(
+            mode_labels=self.data.mode_labels, f_test=self.data.frequencies_hz, weights=self.data.weights,
+            xi2=np.array([s.xi2 for s in sols]), e2=np.array([s.e2 for s in sols]), D2=D2,
+            substructures=m.substructures, substructure=sub, element_ids=eids, element=elem,
+            sensor_labels=self.data.sensors.labels, sensor=sens,
+            U=np.column_stack([s.U for s in sols]), V=np.column_stack([s.V for s in sols]),
+            W=np.column_stack([s.W for s in sols]), correlation=corr,
+            parameters={p.name: float(x) for p, x in zip(m.parameters, v)},
+        )
+
+    def cost(self, values=None) -> CostResult:
+        """J(k) and dJ/dk (envelope theorem for e^2, one adjoint solve per mode for D^2)."""
+        sols = self._solve(values, gradient=True, elements=False)
+        z = self.data.weights
+        e2 = np.array([s.e2 for s in sols])
+        D2 = np.array([s.D2 for s in sols])
+        xi2 = np.array([s.xi2 for s in sols])
+        grad = np.zeros(len(self.model.parameters))
+        for zj, s in zip(z, sols):
+            grad += zj * (s.grad_e2 * s.D2 - s.e2 * s.grad_D2) / s.D2**2
+        J = float(z @ (e2 / D2))
+        xi_T = float(100 * np.sqrt(max(float(z @ (xi2 / D2)), 0.0)))
+        return CostResult(J, grad, xi_T, e2, D2, xi2)

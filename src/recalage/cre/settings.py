@@ -1,0 +1,64 @@
+"""Settings of the modified constitutive relation error."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import InputError
+
+NORMS = ("kinetic", "stiffness", "identity", "user")
+NORM_MASSES = ("uniform", "tributary", "condensed")
+FORMS = ("saddle", "schur")
+
+
+@dataclass(frozen=True)
+class CRESettings:
+    """Choices that define the functional (docs/method.md).
+
+    Attributes
+    ----------
+    r : float
+        Confidence in the measured shapes, 0 < r < 1; c = r / (1 - r) weighs the data term.
+    gamma : float
+        Split between the strain and kinetic parts of the CRE, 0 < gamma < 1.
+    norm : {"kinetic", "stiffness", "identity", "user"}
+        Measurement norm G: kinetic energy ``w_j^2 M_s``; condensed stiffness
+        ``(Pi K^-1 Pi^T)^-1``; identity (times ``norm_scale``); or a user matrix.
+    norm_mass : {"uniform", "tributary", "condensed"}
+        Sensor mass M_s of the kinetic norm: the structure's mass in each measured direction shared
+        equally among the sensors of that direction; the lumped mass of the nodes nearest each
+        sensor; or the mass statically condensed on the sensors (Guyan).
+    norm_scale : float
+        Multiplies G (only the product c G matters).
+    form : {"saddle", "schur"}
+        Symmetric 2n saddle-point system (default) or the n x n Schur complement on U.
+    solver : str
+        Factorisation: "auto", "pardiso", "superlu", "dense".
+    """
+
+    r: float = 0.5
+    gamma: float = 0.5
+    norm: str = "kinetic"
+    norm_mass: str = "uniform"
+    norm_scale: float = 1.0
+    form: str = "saddle"
+    solver: str = "auto"
+
+    def __post_init__(self):
+        if not 0 < self.r < 1:
+            raise InputError(f"setting 'r' must be in (0, 1), got {self.r}")
+        if not 0 < self.gamma < 1:
+            raise InputError(f"setting 'gamma' must be in (0, 1), got {self.gamma}")
+        if self.norm not in NORMS:
+            raise InputError(f"setting 'norm' must be one of {NORMS}, got {self.norm!r}")
+        if self.norm_mass not in NORM_MASSES:
+            raise InputError(f"setting 'norm_mass' must be one of {NORM_MASSES}, got {self.norm_mass!r}")
+        if not self.norm_scale > 0:
+            raise InputError(f"setting 'norm_scale' must be positive, got {self.norm_scale}")
+        if self.form not in FORMS:
+            raise InputError(f"setting 'form' must be one of {FORMS}, got {self.form!r}")
+
+    @property
+    def c(self) -> float:
+        """Data weight c = r / (1 - r)."""
+        return self.r / (1 - self.r)

@@ -1,0 +1,195 @@
+"""The updating loop: localise, correct, re-evaluate until xi_T <= xi_0 (paper, 'Interruption')."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..cre.problem import CREProblem, CREResult
+from ..errors import InputError
+from .correct import Correction, correct
+from .localise import Localisation, localise
+from .sensors import SensorReport, check_sensors
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class UpdateSettings:
+    """Settings of the updating loop.
+
+    Attributes
+    ----------
+    delta : float
+        Localisation threshold (eq. 17).
+    xi_0 : float
+        Target global CRE [%]: stop when xi_T <= xi_0.
+    max_iterations : int
+    min_progress : float
+        Stop when an iteration lowers xi_T by less than this fraction.
+    include, exclude : tuple of str
+        Substructures always / never selected.
+    parameters : tuple of str, optional
+        Only these parameters may be corrected (default: all of the selected substructures').
+    recheck_sensors : bool
+        Re-run the sensor check after each correction.
+    method : str
+        "L-BFGS-B" (bounded, default) or "BFGS".
+    """
+
+    delta: float = 0.8
+    xi_0: float = 1.0
+    max_iterations: int = 5
+    min_progress: float = 0.02
+    include: tuple = ()
+    exclude: tuple = ()
+    parameters: tuple | None = None
+    recheck_sensors: bool = False
+    method: str = "L-BFGS-B"
+
+    def __post_init__(self):
+        if self.xi_0 < 0:
+            raise InputError(f"setting 'xi_0' must be non-negative, got {self.xi_0}")
+        if self.max_iterations < 0:
+            raise InputError(f"setting 'max_iterations' must be >= 0, got {self.max_iterations}")
+
+
+@dataclass(frozen=True)
+class Iteration:
+    """One row of the paper's Tables 3 and 4.
+
+    Attributes
+    ----------
+    number : int
+        0 for the initial model.
+    selected : tuple of str
+        Substructures selected by the localisation that led to this model (empty for 0).
+    corrected : tuple of str
+        Parameters corrected in this iteration.
+    values : dict
+        Every parameter value after the iteration.
+    result : CREResult
+        Evaluation of the model after the iteration.
+    localisation : Localisation or None
+    correction : Correction or None
+    """
+
+    number: int
+    selected: tuple
+    corrected: tuple
+    values: dict
+    result: CREResult
+    localisation: Localisation | None = None
+    correction: Correction | None = None
+
+    @property
+    def xi_T(self) -> float:
+        return self.result.xi_T
+
+    def to_dict(self) -> dict:
+        return {"iteration": self.number, "selected": list(self.selected), "corrected": list(self.corrected),
+                "parameters": {k: float(v) for k, v in self.values.items()}, "xi_T": float(self.xi_T),
+                "modes": self.result.mode_table_rows()}
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """History of an update.
+
+    Attributes
+    ----------
+    iterations : tuple of Iteration
+        Iteration 0 (initial model) first.
+    sensors : SensorReport or None
+    stop_reason : str
+        "converged", "no progress", "max iterations" or "nothing to correct".
+    values : ndarray, shape (n_par,)
+        Final parameter values.
+    """
+
+    iterations: tuple
+    sensors: SensorReport | None
+    stop_reason: str
+    values: np.ndarray
+    problem: CREProblem = field(repr=False, default=None)
+
+    @property
+    def initial(self) -> Iteration:
+        return self.iterations[0]
+
+    @property
+    def final(self) -> Iteration:
+        return self.iterations[-1]
+
+    @property
+    def parameters(self) -> dict:
+        """Final values of the parameters that were corrected at least once."""
+        names = [n for it in self.iterations for n in it.corrected]
+        return {n: self.final.values[n] for n in dict.fromkeys(names)}
+
+
+def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check: bool = True,
+           sensor_options: dict | None = None, progress: Callable[[str], None] | None = None) -> UpdateResult:
+    """Run the paper's procedure: sensor check, then localise / correct / re-evaluate.
+
+    Parameters
+    ----------
+    problem : CREProblem
+        Model (its parameter values are the starting point) and data.
+    settings : UpdateSettings, optional
+    check : bool
+        Check (and correct or remove) defective sensors first.
+    sensor_options : dict, optional
+        Keyword arguments of :func:`check_sensors`.
+    progress : callable, optional
+        Receives one line of text per step.
+    """
+    s = settings or UpdateSettings()
+    say = progress or (lambda msg: None)
+    report = None
+    if check:
+        report = check_sensors(problem, progress=say, **(sensor_options or {}))
+        if report.actions:
+            problem = problem.with_data(report.data)
+    model = problem.model
+    values = model.values.copy()
+    names = model.parameter_names
+    res = problem.evaluate(values)
+    its = [Iteration(0, (), (), dict(zip(names, values)), res)]
+    say(f"iteration 0: xi_T = {res.xi_T:.3f} %")
+    reason = "max iterations"
+    if res.xi_T <= s.xi_0:
+        reason = "converged"
+    for k in range(1, s.max_iterations + 1):
+        if res.xi_T <= s.xi_0:
+            reason = "converged"
+            break
+        loc = localise(res, delta=s.delta, include=s.include, exclude=s.exclude)
+        free = [n for n in model.parameters_of(loc.selected) if s.parameters is None or n in s.parameters]
+        if not free:
+            reason = "nothing to correct"
+            break
+        say(f"iteration {k}: selected {', '.join(loc.selected)}; correcting {', '.join(free)}")
+        cor = correct(problem, free, values, method=s.method)
+        new = problem.evaluate(cor.values)
+        if new.xi_T > res.xi_T * (1 - s.min_progress):
+            if new.xi_T < res.xi_T:
+                values, res = cor.values, new
+                its.append(Iteration(k, loc.selected, tuple(free), dict(zip(names, values)), res, loc, cor))
+            reason = "no progress"
+            say(f"iteration {k}: xi_T = {new.xi_T:.3f} % (no significant progress, stop)")
+            break
+        values, res = cor.values, new
+        its.append(Iteration(k, loc.selected, tuple(free), dict(zip(names, values)), res, loc, cor))
+        say(f"iteration {k}: xi_T = {res.xi_T:.3f} %")
+        if s.recheck_sensors:
+            rep2 = check_sensors(problem.with_data(problem.data), progress=say, **(sensor_options or {}))
+            if rep2.actions:
+                problem = problem.with_data(rep2.data)
+                res = problem.evaluate(values)
+    else:
+        reason = "converged" if res.xi_T <= s.xi_0 else "max iterations"
+    return UpdateResult(tuple(its), report, reason, values, problem)

@@ -1,0 +1,231 @@
+"""Defective sensors (paper eq. 20): detection, diagnosis (gain, sign, cabling swap), handling.
+
+Detection rule (docs/sensors.md): on a = sqrt(xi_sens^2) — the size of each channel's misfit —
+a channel is an outlier when its robust z-score (a - median(a)) / (1.4826 MAD(a)) exceeds
+``z_threshold`` (default 6), over modes (weighted by z_j) or in a single mode
+(``z_threshold_mode``, default 10). The square root makes noise misfits roughly half-normal.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..cre.problem import CREProblem, CREResult
+from ..measurement.modal_data import ModalData
+
+log = logging.getLogger(__name__)
+
+
+def robust_z(values: np.ndarray) -> np.ndarray:
+    """Robust z-scores of sqrt(values) against their median and MAD; shape of ``values``."""
+    a = np.sqrt(np.clip(np.asarray(values, float), 0, None))
+    med = np.median(a)
+    mad = 1.4826 * np.median(np.abs(a - med))
+    if mad <= 0:
+        mad = max(1e-300, 1e-12 * max(a.max(), 1e-300))
+    return (a - med) / mad
+
+
+@dataclass(frozen=True)
+class SensorScores:
+    """Sensor indicator and outlier scores of one evaluation.
+
+    Attributes
+    ----------
+    labels : ndarray of str, shape (m,)
+    indicator : ndarray, shape (m,)
+        xi_sens_T^2 (eq. 20 weighted over modes).
+    per_mode : ndarray, shape (m, N)
+    z : ndarray, shape (m,)
+        Robust z-score over modes.
+    z_mode : ndarray, shape (m, N)
+        Robust z-score in each mode.
+    outliers : tuple of str
+        Channels flagged over modes or in some mode, worst first.
+    """
+
+    labels: np.ndarray
+    indicator: np.ndarray
+    per_mode: np.ndarray
+    z: np.ndarray
+    z_mode: np.ndarray
+    outliers: tuple
+
+    def ranking(self) -> list[tuple[str, float, float]]:
+        """(label, indicator, z) by decreasing indicator."""
+        o = np.argsort(-self.indicator)
+        return [(str(self.labels[i]), float(self.indicator[i]), float(self.z[i])) for i in o]
+
+
+def score_sensors(result: CREResult, *, z_threshold: float = 6.0, z_threshold_mode: float = 10.0) -> SensorScores:
+    """Scores of every channel from a CRE evaluation."""
+    ind = result.sensor_T
+    z = robust_z(ind)
+    zm = np.column_stack([robust_z(result.sensor[:, j]) for j in range(result.sensor.shape[1])])
+    flag = (z > z_threshold) | np.any(zm > z_threshold_mode, axis=1)
+    order = np.argsort(-np.maximum(z / z_threshold, zm.max(axis=1) / z_threshold_mode))
+    out = tuple(str(result.sensor_labels[i]) for i in order if flag[i])
+    return SensorScores(result.sensor_labels, ind, result.sensor, z, zm, out)
+
+
+@dataclass(frozen=True)
+class SensorAction:
+    """What was done to one channel (or a pair).
+
+    Attributes
+    ----------
+    sensors : tuple of str
+    diagnosis : str
+        "gain", "sign", "swap" or "unexplained".
+    action : str
+        "corrected" or "removed".
+    factor : float
+        Correction factor applied to the readings (1/gain; -1 for a sign error); nan otherwise.
+    z_before, z_after : float
+        Robust score of the channel before and after (after: nan when removed).
+    """
+
+    sensors: tuple
+    diagnosis: str
+    action: str
+    factor: float = float("nan")
+    z_before: float = float("nan")
+    z_after: float = float("nan")
+
+    def to_dict(self) -> dict:
+        return {"sensors": list(self.sensors), "diagnosis": self.diagnosis, "action": self.action,
+                "factor": None if np.isnan(self.factor) else float(self.factor),
+                "z_before": float(self.z_before), "z_after": None if np.isnan(self.z_after) else float(self.z_after)}
+
+
+@dataclass(frozen=True)
+class SensorReport:
+    """Outcome of the sensor check.
+
+    Attributes
+    ----------
+    initial : SensorScores
+        Scores with all channels.
+    final : SensorScores
+        Scores after handling.
+    actions : tuple of SensorAction
+    data : ModalData
+        The corrected data (channels corrected or removed).
+    """
+
+    initial: SensorScores
+    final: SensorScores
+    actions: tuple
+    data: ModalData
+    results: tuple = field(default=(), repr=False)
+
+    @property
+    def defective(self) -> list[str]:
+        """Channels found defective (corrected or removed)."""
+        return [s for a in self.actions for s in a.sensors]
+
+
+def _z_of(result: CREResult, label: str, **kw) -> float:
+    sc = score_sensors(result, **kw)
+    i = list(sc.labels).index(label)
+    return float(max(sc.z[i] / kw.get("z_threshold", 6.0), sc.z_mode[i].max() / kw.get("z_threshold_mode", 10.0)))
+
+
+def fit_factor(problem: CREProblem, data: ModalData, label: str) -> float:
+    """Correction factor a of a channel: readings times a best match the model-based prediction.
+
+    The prediction is Pi U from the CRE fields computed without that channel, weighted as the
+    indicator is (G_ss / D^2 per mode, times z_j).
+    """
+    reduced = data.remove_sensors([label])
+    sub = problem.with_data(reduced)
+    res = sub.evaluate(n_model_modes=0)
+    i = data.sensors.index([label])[0]
+    row = data.sensors.subset([i]).observation(problem.model.dofmap)
+    pred = (row @ res.U).ravel()  # displacement units
+    meas = data.displacement_shapes()[i]
+    gss = problem.G[:, i, i] if problem.G.shape[1] == data.sensors.n else np.ones(data.n_modes)
+    w = data.weights * gss / res.D2
+    num = np.sum(w * np.real(np.conj(meas) * pred))
+    den = np.sum(w * np.abs(meas) ** 2)
+    return float(num / den)
+
+
+def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_mode: float = 10.0,
+                  max_rounds: int = 10, sign_tolerance: float = 0.15, correct: bool = True,
+                  progress: Callable[[str], None] | None = None) -> SensorReport:
+    """Find defective channels, diagnose them and correct or remove them.
+
+    Each round: score the channels; for two or more outliers, try exchanging the readings of
+    each pair (a cabling swap is accepted when both channels stop being outliers); for the worst
+    remaining outlier, fit a correction factor against the model-based prediction computed
+    without it: a factor near -1 is a sign error, another factor a gain error; the correction is
+    kept when the channel stops being an outlier, otherwise the channel is removed.
+
+    Parameters
+    ----------
+    problem : CREProblem
+    z_threshold, z_threshold_mode : float
+        Outlier thresholds over modes and per mode.
+    max_rounds : int
+    sign_tolerance : float
+        |factor + 1| below this: a pure sign error.
+    correct : bool
+        Try corrections; False removes every flagged channel.
+    """
+    kw = dict(z_threshold=z_threshold, z_threshold_mode=z_threshold_mode)
+    data = problem.data
+    cur = problem
+    res = cur.evaluate(n_model_modes=0)
+    initial = score_sensors(res, **kw)
+    scores = initial
+    actions: list[SensorAction] = []
+    for _ in range(max_rounds):
+        out = scores.outliers
+        if not out:
+            break
+        handled = False
+        if correct and len(out) >= 2:
+            for a, b in itertools.combinations(out[:6], 2):
+                trial = data.swap_sensors(a, b)
+                tp = cur.with_data(trial)
+                tr = tp.evaluate(n_model_modes=0)
+                za, zb = _z_of(tr, a, **kw), _z_of(tr, b, **kw)
+                if za < 1 and zb < 1:
+                    actions.append(SensorAction((a, b), "swap", "corrected", float("nan"),
+                                                float(scores.z[list(scores.labels).index(a)]), max(za, zb)))
+                    data, cur, res = trial, tp, tr
+                    handled = True
+                    break
+        if not handled:
+            s = out[0]
+            zb = float(scores.z[list(scores.labels).index(s)])
+            done = False
+            if correct:
+                fac = fit_factor(cur, data, s)
+                if np.isfinite(fac) and fac != 0:
+                    trial = data.scale_sensors([s], [fac])
+                    tp = cur.with_data(trial)
+                    tr = tp.evaluate(n_model_modes=0)
+                    za = _z_of(tr, s, **kw)
+                    if za < 1:
+                        diag = "sign" if abs(fac + 1) < sign_tolerance else "gain"
+                        actions.append(SensorAction((s,), diag, "corrected", fac, zb, za * z_threshold))
+                        data, cur, res = trial, tp, tr
+                        done = True
+            if not done:
+                data = data.remove_sensors([s])
+                cur = cur.with_data(data)
+                res = cur.evaluate(n_model_modes=0)
+                actions.append(SensorAction((s,), "unexplained" if correct else "flagged", "removed",
+                                            float("nan"), zb))
+        if progress is not None:
+            progress(f"sensor check: {actions[-1].diagnosis} {'/'.join(actions[-1].sensors)} "
+                     f"{actions[-1].action}")
+        scores = score_sensors(res, **kw)
+    return SensorReport(initial, scores, tuple(actions), data)
