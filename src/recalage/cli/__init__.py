@@ -1,0 +1,5 @@
+"""Command-line interface (thin: parsing and printing; the work is in the library)."""
+
+from .main import main
+
+__all__ = ["main"]

@@ -1,0 +1,299 @@
+"""The subcommands. Each module-level ``*_cmd`` object adds its parser and runs it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class Source:
+    """What a MODEL / MODEL_AND_DATA argument resolves to."""
+
+    name: str
+    model: object
+    data: object = None
+    reference: dict = field(default_factory=dict)
+    planted: dict = field(default_factory=dict)
+    cre: object = None
+    update: object = None
+    out: object = None
+
+
+def resolve(spec: str, *, need_data: bool) -> Source:
+    """``example:NAME``, a study file (.toml) or, for a model alone, a Nastran deck."""
+    if spec.startswith("example:"):
+        from ..examples.registry import load_example
+
+        ex = load_example(spec.split(":", 1)[1])
+        src = Source(ex.name, ex.model, ex.data, ex.reference, ex.planted, update=ex.update)
+    else:
+        path = Path(spec)
+        if not path.exists():
+            raise InputError(f"{spec}: no such file (give a study file, a Nastran deck or example:NAME)")
+        suffix = path.suffix.lower()
+        if suffix == ".toml":
+            from ..io.study import load_study
+
+            st = load_study(path)
+            src = Source(path.stem, st.model, st.data, {}, {}, getattr(st, "cre", None), getattr(st, "update", None),
+                         getattr(st, "out", None))
+        elif suffix in (".bdf", ".dat", ".nas", ".blk"):
+            from ..io.bdf import read_bdf
+
+            src = Source(path.stem, read_bdf(path).model)
+        else:
+            raise InputError(f"{spec}: unknown input type '{suffix}' (expected .toml, .bdf, .dat, .nas or example:NAME)")
+    if need_data and src.data is None:
+        raise InputError(f"{spec}: this source has a model but no test data (use a study file or example:beam)")
+    return src
+
+
+def _cre_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("CRE settings (override the study file)")
+    g.add_argument("--r", type=float, help="confidence in the measured shapes, 0 < r < 1 (default 0.5)")
+    g.add_argument("--gamma", type=float, help="strain/kinetic split, 0 < gamma < 1 (default 0.5)")
+    g.add_argument("--norm", choices=["kinetic", "stiffness", "identity"], help="measurement norm G")
+    g.add_argument("--norm-mass", choices=["uniform", "tributary", "condensed"], help="sensor mass of the kinetic norm")
+    g.add_argument("--norm-scale", type=float, help="factor on G")
+    g.add_argument("--solver", choices=["auto", "pardiso", "superlu", "dense"], help="sparse factorisation")
+
+
+def _cre_settings(args, base=None):
+    import dataclasses
+
+    from ..cre.settings import CRESettings
+
+    s = base or CRESettings()
+    kw = {k: getattr(args, a) for k, a in (("r", "r"), ("gamma", "gamma"), ("norm", "norm"), ("norm_mass", "norm_mass"),
+                                           ("norm_scale", "norm_scale"), ("solver", "solver"))
+          if getattr(args, a, None) is not None}
+    return dataclasses.replace(s, **kw)
+
+
+def _print(text: str) -> None:
+    sys.stdout.write(text + "\n")
+
+
+# --------------------------------------------------------------------------- modes
+def modes_cmd(args) -> int:
+    from ..fe.eigen import modes
+
+    src = resolve(args.model, need_data=False)
+    m = src.model
+    r = modes(m.stiffness(), m.mass(), args.n, solver=args.solver)
+    if args.json:
+        from .main import print_json
+
+        print_json({"frequencies_hz": [float(f) for f in r.frequencies_hz], "n_dof": int(m.n_dof)})
+        return 0
+    from ..correlation.table import text_table
+
+    _print(text_table(["mode", "f [Hz]"], [[str(i + 1), f"{f:.5g}"] for i, f in enumerate(r.frequencies_hz)],
+                      f"{src.name}: {m.n_dof} DOF, {len(m.substructures)} substructures, "
+                      f"{len(m.parameters)} parameters"))
+    return 0
+
+
+# --------------------------------------------------------------------------- evaluate
+def evaluate_cmd(args) -> int:
+    from ..cre.problem import CREProblem
+    from ..report.tables import contribution_table, mode_table
+
+    src = resolve(args.source, need_data=True)
+    res = CREProblem(src.model, src.data, _cre_settings(args, src.cre)).evaluate()
+    if args.json:
+        from .main import print_json
+
+        print_json(res.to_dict())
+        return 0
+    _print(mode_table(res, f"{src.name}: {src.model.n_dof} DOF, {src.data.n_modes} modes, {src.data.sensors.n} channels"))
+    _print("")
+    _print(contribution_table(res.substructures, res.substructure_T, "Substructures by contribution (eq. 15)"))
+    _print("")
+    _print(contribution_table(res.sensor_labels, res.sensor_T, "Sensors by contribution (eq. 20)",
+                              top=args.top, what="sensor"))
+    if args.out:
+        from ..report.export import write_evaluation
+
+        for f in write_evaluation(res, src.model, args.out):
+            _print(f"wrote {f}")
+    return 0
+
+
+# --------------------------------------------------------------------------- sensors
+def sensors_cmd(args) -> int:
+    from ..cre.problem import CREProblem
+    from ..updating.sensors import check_sensors
+
+    src = resolve(args.source, need_data=True)
+    rep = check_sensors(CREProblem(src.model, src.data, _cre_settings(args, src.cre)), correct=not args.remove_only)
+    if args.json:
+        from .main import print_json
+
+        print_json({"defective_sensors": rep.defective, "actions": [a.to_dict() for a in rep.actions],
+                    "indicator": {l: float(v) for l, v, _ in rep.initial.ranking()},
+                    "z": {l: float(z) for l, _, z in rep.initial.ranking()}})
+        return 0
+    from ..correlation.table import text_table
+
+    rows = [[l, f"{v:.4e}", f"{z:.1f}", "*" if l in rep.initial.outliers else ""]
+            for l, v, z in rep.initial.ranking()[: args.top]]
+    _print(text_table(["sensor", "indicator", "robust z", "outlier"], rows, "Sensor indicator over modes (eq. 20)"))
+    if rep.actions:
+        for a in rep.actions:
+            _print(f"{'/'.join(a.sensors)}: {a.diagnosis} -> {a.action}"
+                   + ("" if a.to_dict()["factor"] is None else f" (factor {a.factor:.4g})"))
+    else:
+        _print("no defective channel found")
+    return 0
+
+
+# --------------------------------------------------------------------------- run / demo
+def _update_settings(args, base=None):
+    import dataclasses
+
+    from ..updating.loop import UpdateSettings
+
+    s = base or UpdateSettings()
+    kw = {k: getattr(args, k) for k in ("delta", "xi_0", "max_iterations") if getattr(args, k, None) is not None}
+    return dataclasses.replace(s, **kw)
+
+
+def _update_args(p) -> None:
+    g = p.add_argument_group("updating")
+    g.add_argument("--delta", type=float, help="localisation threshold (default 0.8)")
+    g.add_argument("--xi-0", dest="xi_0", type=float, help="target xi_T [%%] (default 1)")
+    g.add_argument("--max-iterations", type=int, help="maximum number of iterations (default 5)")
+
+
+def _run_source(src, args, out) -> int:
+    from ..workflow import run_procedure
+
+    pr = run_procedure(src.model, src.data, cre=_cre_settings(args, src.cre), settings=_update_settings(args, src.update),
+                       reference=src.reference, planted=src.planted, out=out, name=src.name,
+                       figures_on=not getattr(args, "no_figures", False),
+                       progress=(lambda m: print(m, file=sys.stderr)) if not args.quiet else None)
+    _print(pr.text)
+    for f in pr.files:
+        _print(f"wrote {f}")
+    return 0
+
+
+def run_cmd(args) -> int:
+    src = resolve(args.study, need_data=True)
+    out = args.out or src.out
+    if out is None:
+        raise InputError("give --out DIR (or [output] dir in the study file)")
+    return _run_source(src, args, out)
+
+
+def demo_cmd(args) -> int:
+    if args.name == "beam":
+        from ..examples.registry import beam_case
+
+        ex = beam_case(args.case)
+        src = Source(ex.name, ex.model, ex.data, ex.reference, ex.planted, update=ex.update)
+        return _run_source(src, args, args.out)
+    if args.name == "sylda":
+        try:
+            from ..examples.sylda_demo import run_sylda_demo
+        except ImportError as exc:
+            raise InputError(f"the sylda demo is not available in this build ({exc})") from None
+        return int(run_sylda_demo(dof=args.dof, out=args.out, quiet=args.quiet) or 0)
+    raise InputError(f"unknown demo '{args.name}'")
+
+
+def example_cmd(args) -> int:
+    from ..examples.registry import EXAMPLES, _load_optional
+
+    if args.action == "list":
+        _load_optional()
+        for n in sorted(EXAMPLES):
+            _print(f"example:{n}")
+        return 0
+    if not args.name or not args.directory:
+        raise InputError("usage: recalage example export NAME DIR")
+    from ..io.study import export_example
+
+    for f in export_example(args.name, args.directory):
+        _print(f"wrote {f}")
+    return 0
+
+
+@dataclass(frozen=True)
+class _Cmd:
+    name: str
+    help: str
+    func: Callable
+    setup: Callable
+
+    def add_parser(self, sub) -> None:
+        p = sub.add_parser(self.name, help=self.help, description=self.help)
+        self.setup(p)
+        p.set_defaults(func=self.func)
+
+
+def _modes_setup(p):
+    p.add_argument("model", help="study file, Nastran deck, or example:NAME")
+    p.add_argument("--n", type=int, default=10, help="number of modes (default 10)")
+    p.add_argument("--json", action="store_true", help='print {"frequencies_hz": [...], "n_dof": N} only')
+    p.add_argument("--solver", default="auto", choices=["auto", "pardiso", "superlu"])
+
+
+def _evaluate_setup(p):
+    p.add_argument("source", help="study file or example:NAME (model and test data)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--top", type=int, default=30, help="sensors listed (default 30)")
+    p.add_argument("--out", help="also write CSV tables and a VTK error map to this directory")
+    _cre_args(p)
+
+
+def _sensors_setup(p):
+    p.add_argument("source", help="study file or example:NAME")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--top", type=int, default=30)
+    p.add_argument("--remove-only", action="store_true", help="flag and remove, do not try corrections")
+    _cre_args(p)
+
+
+def _run_setup(p):
+    p.add_argument("study", help="study file (or example:NAME)")
+    p.add_argument("--out", help="output directory (result.json, report.txt, figures)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--no-figures", action="store_true")
+    _cre_args(p)
+    _update_args(p)
+
+
+def _demo_setup(p):
+    p.add_argument("name", choices=["beam", "sylda"])
+    p.add_argument("--case", default="paper", choices=["paper", "remark"], help="beam: paper or remark case")
+    p.add_argument("--dof", type=int, default=None, help="sylda: model size in DOF (default about 28,000)")
+    p.add_argument("--out", default=None, help="output directory")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--no-figures", action="store_true")
+    _cre_args(p)
+    _update_args(p)
+
+
+def _example_setup(p):
+    p.add_argument("action", choices=["list", "export"])
+    p.add_argument("name", nargs="?")
+    p.add_argument("directory", nargs="?")
+
+
+COMMANDS = [
+    _Cmd("modes", "first modes of a model", modes_cmd, _modes_setup),
+    _Cmd("evaluate", "CRE of a model against a test: per mode, per substructure, per sensor", evaluate_cmd,
+         _evaluate_setup),
+    _Cmd("sensors", "find, diagnose and correct defective channels", sensors_cmd, _sensors_setup),
+    _Cmd("run", "the whole procedure: sensors, localisation, correction", run_cmd, _run_setup),
+    _Cmd("demo", "the paper's examples end to end", demo_cmd, _demo_setup),
+    _Cmd("example", "list bundled examples or export one as a study file", example_cmd, _example_setup),
+]

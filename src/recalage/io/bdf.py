@@ -1,0 +1,352 @@
+"""Nastran bulk data (BDF) into a :class:`recalage.model.Model`, through pyNastran.
+
+``read_bdf(path)`` reads a deck (INCLUDEs followed), checks that every card that would change
+the mechanics is supported, and builds the model with :class:`recalage.model.ModelBuilder` and
+the element routines of :mod:`recalage.fe`. Substructures are the property ids by default
+(labels ``"PBAR 1"``, ``"PSHELL 3"``, ``"CONM2"``, ``"CELAS2"``) or element sets given by the
+caller. Conventions are Nastran's (docs/inputs.md): lumped mass unless PARAM COUPMASS > 0, WTMASS,
+K6ROT for shells, AUTOSPC of singular grid directions, grid DOFs in their CD systems.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io as _io
+import logging
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+
+from ..errors import InputError, ModelError
+from ..model import Model, ModelBuilder
+from . import bdf_elements as el
+from .bdf_autospc import nodal_autospc
+from .bdf_frames import coord_basis, to_basic
+
+log = logging.getLogger(__name__)
+
+SUPPORTED = {
+    "GRID", "CORD1R", "CORD1C", "CORD1S", "CORD2R", "CORD2C", "CORD2S",
+    "CBAR", "CBEAM", "CROD", "CONROD", "PBAR", "PBARL", "PBEAM", "PBEAML", "PROD",
+    "CQUAD4", "CTRIA3", "PSHELL", "PCOMP", "MAT1", "MAT8",
+    "CELAS1", "CELAS2", "PELAS", "CBUSH", "PBUSH", "CONM2", "RBE2", "SPC", "SPC1", "SPCADD",
+    "PARAM", "ENDDATA",
+}
+#: Cards with no effect on the stiffness, mass or constraints of a real eigenvalue analysis.
+NON_MECHANICAL = {
+    "EIGRL", "EIGR", "EIGB", "EIGC", "USET", "USET1", "SUPORT", "SUPORT1",
+    "FORCE", "FORCE1", "FORCE2", "MOMENT", "MOMENT1", "MOMENT2", "LOAD", "GRAV", "PLOAD", "PLOAD1",
+    "PLOAD2", "PLOAD4", "RFORCE", "TEMP", "TEMPD", "DLOAD", "RLOAD1", "RLOAD2", "TLOAD1", "TLOAD2",
+    "DAREA", "DELAY", "DPHASE", "TABLED1", "TABLED2", "TABLED3", "TABLED4", "TABLEM1", "TABLEM2",
+    "TABLEM3", "TABLEM4", "TABDMP1", "FREQ", "FREQ1", "FREQ2", "FREQ3", "FREQ4", "FREQ5", "TSTEP",
+    "NLPARM", "SET1", "SET3", "PLOTEL", "MAT4", "MAT5", "DESVAR", "DVPREL1", "DVPREL2", "DRESP1",
+    "DRESP2", "DCONSTR", "DCONADD", "DOPTPRM", "DEQATN", "DTI", "MATT1", "MATT8",
+}
+#: PARAMs that recalage applies; other PARAMs are output or solution controls (logged).
+APPLIED_PARAMS = ("WTMASS", "COUPMASS", "K6ROT", "AUTOSPC")
+
+
+@dataclass(frozen=True)
+class BdfResult:
+    """A Nastran deck read into a model.
+
+    Attributes
+    ----------
+    model : Model
+        Affine model; parameters ``K_<substructure>`` and ``M_<substructure>`` (factors) unless
+        other specs were given.
+    substructure_of_property : dict of int to str
+        Property id -> substructure label (for the default, property-based substructures; with
+        caller element sets, the label of the property's elements when they all share one).
+    elements : dict of str to ndarray
+        Substructure label -> element ids (Nastran EIDs, including CONM2 and springs).
+    node_ids : ndarray, shape (n,)
+        Grid ids (sorted).
+    node_xyz : ndarray, shape (n, 3)
+        Basic coordinates.
+    node_frames : ndarray, shape (n, 3, 3)
+        Displacement axes (CD) of each grid as columns in basic axes: u_basic = F @ u_cd.
+    source : Path
+        The deck (absolute); read again by :func:`recalage.io.bdf_write.write_bdf_patch`.
+    conventions : dict
+        What was applied: ``lumped``, ``wtmass``, ``k6rot``, ``autospc``, ``spc_id``, ``ignored_cards``.
+    autospc_fixed : ndarray, shape (k, 2)
+        (grid, component 1..6) removed by AUTOSPC.
+    """
+
+    model: Model
+    substructure_of_property: dict
+    elements: dict
+    node_ids: np.ndarray
+    node_xyz: np.ndarray
+    node_frames: np.ndarray
+    source: Path
+    conventions: dict = field(default_factory=dict)
+    autospc_fixed: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+
+    def to_basic(self, nodal: np.ndarray) -> np.ndarray:
+        """Nodal 6-vectors (n_nodes, 6[, k]) of :meth:`DofMap.nodal` from CD axes to basic axes."""
+        return to_basic(nodal, self.node_frames)
+
+
+# --------------------------------------------------------------------------- pyNastran reading
+def load_deck(path: str | os.PathLike, *, xref: bool = True):
+    """Read a deck with pyNastran (quiet); any parser failure becomes an InputError naming the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("file does not exist", source=str(p))
+    try:
+        from pyNastran.bdf.bdf import BDF
+    except ImportError as exc:  # pragma: no cover - pyNastran is a dependency
+        from ..errors import MissingDependencyError
+
+        raise MissingDependencyError("pyNastran", "reading Nastran decks") from exc
+    quiet = logging.getLogger("recalage.pyNastran")
+    quiet.setLevel(logging.CRITICAL)
+    bdf = BDF(debug=None, log=None)
+    bdf.log.level = "error" if hasattr(bdf.log, "level") else None
+    try:
+        with contextlib.redirect_stdout(_io.StringIO()), contextlib.redirect_stderr(_io.StringIO()):
+            bdf.read_bdf(str(p), xref=xref, punch=_is_punch(p), validate=True)
+    except InputError:
+        raise
+    except Exception as exc:  # pyNastran raises many types for a malformed deck
+        msg = str(exc).strip().splitlines()
+        first = msg[0] if msg else type(exc).__name__
+        raise InputError(f"pyNastran could not read the deck ({type(exc).__name__}): {first[:300]}",
+                         source=str(p)) from None
+    return bdf
+
+
+def _is_punch(p: Path) -> bool:
+    """True when the file has no BEGIN BULK (a bulk-data-only file such as an INCLUDE or a patch)."""
+    try:
+        with open(p, "r", errors="replace") as f:
+            for line in f:
+                u = line.upper().lstrip()
+                if u.startswith("BEGIN") and "BULK" in u:
+                    return False
+                if u.startswith("CEND") or u.startswith("SOL "):
+                    return False
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc}", source=str(p)) from None
+    return True
+
+
+def _param(bdf, name, default):
+    p = bdf.params.get(name)
+    if p is None or not p.values:
+        return default
+    return p.values[0]
+
+
+def _check_cards(bdf, source: str) -> list[str]:
+    counts = Counter({k: v for k, v in bdf.card_count.items() if v})
+    bad = {k: v for k, v in counts.items() if k not in SUPPORTED and k not in NON_MECHANICAL}
+    if bad:
+        listing = ", ".join(f"{k} ({v})" for k, v in sorted(bad.items()))
+        raise InputError(f"unsupported card(s) that would change the model: {listing}; recalage reads "
+                         f"{', '.join(sorted(SUPPORTED - {'ENDDATA', 'PARAM'}))}", source=source)
+    ignored = sorted(k for k in counts if k in NON_MECHANICAL)
+    if ignored:
+        log.info("%s: cards without effect on the modes ignored: %s", source, ", ".join(ignored))
+    return ignored
+
+
+def _spc_id(bdf, spc_id, source):
+    if spc_id is not None:
+        return int(spc_id)
+    ids = set(bdf.spcs) | set(bdf.spcadds)
+    chosen = None
+    ccd = getattr(bdf, "case_control_deck", None)
+    if ccd is not None:
+        for _, sub in sorted(ccd.subcases.items()):
+            with contextlib.suppress(Exception):
+                if sub.has_parameter("SPC"):
+                    v = int(sub.get_parameter("SPC")[0])
+                    if chosen is not None and v != chosen:
+                        raise InputError(f"subcases use different SPC sets ({chosen}, {v}); pass spc_id",
+                                         source=source)
+                    chosen = v
+    if chosen is not None:
+        if chosen not in ids:
+            raise InputError(f"the case control selects SPC = {chosen}, which is not defined", source=source)
+        return chosen
+    if len(ids) == 1:
+        return next(iter(ids))
+    if len(ids) > 1:
+        raise InputError(f"the deck defines SPC sets {sorted(ids)} and no case control selects one; pass spc_id",
+                         source=source)
+    return None
+
+
+def _element_labels(bdf, substructures, source):
+    if substructures is None:
+        return {}
+    known = set(bdf.elements) | set(bdf.masses)
+    out = {}
+    for label, eids in substructures.items():
+        for e in np.atleast_1d(np.asarray(list(eids) if not isinstance(eids, (int, np.integer)) else [eids])):
+            e = int(e)
+            if e not in known:
+                raise InputError(f"substructure '{label}': element {e} does not exist", source=source)
+            if e in out:
+                raise InputError(f"element {e} is in two substructures ('{out[e]}' and '{label}')", source=source)
+            out[e] = str(label)
+    return out
+
+
+def read_bdf(path: str | os.PathLike, *, substructures: Mapping[str, Iterable[int]] | None = None,
+             spc_id: int | None = None, mass: str | None = None, parameters="factors",
+             name: str | None = None) -> BdfResult:
+    """Read a Nastran deck into a model.
+
+    Parameters
+    ----------
+    path : path-like
+        The deck (``.bdf``/``.dat``, with or without executive and case control; INCLUDE followed).
+    substructures : mapping of str to iterable of int, optional
+        Substructure label -> element ids. Elements not listed keep their property label.
+    spc_id : int, optional
+        SPC set to apply (default: the case control's ``SPC =``, or the only set).
+    mass : {"lumped", "coupled"}, optional
+        Override PARAM COUPMASS.
+    parameters : "factors", "none" or list of ParameterSpec
+        Passed to :meth:`ModelBuilder.build`.
+    name : str, optional
+        Model name (default: the file stem).
+
+    Returns
+    -------
+    BdfResult
+
+    Raises
+    ------
+    InputError
+        An unreadable deck, an unsupported card (named with its count), a bad value.
+    """
+    source = str(path)
+    bdf = load_deck(path)
+    ignored = _check_cards(bdf, source)
+    for p in sorted(bdf.params):
+        if p not in APPLIED_PARAMS:
+            log.info("%s: PARAM %s does not affect the model; ignored", source, p)
+    try:
+        wtmass = float(_param(bdf, "WTMASS", 1.0))
+        coupmass = float(_param(bdf, "COUPMASS", -1))
+        k6rot = float(_param(bdf, "K6ROT", 100.0))
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"PARAM value is not a number: {exc}", source=source) from None
+    autospc = str(_param(bdf, "AUTOSPC", "YES")).upper() != "NO"
+    if not np.isfinite(wtmass) or wtmass <= 0:
+        raise InputError(f"PARAM WTMASS must be positive, got {wtmass}", source=source)
+    if mass is not None and mass not in ("lumped", "coupled"):
+        raise InputError(f"mass must be 'lumped' or 'coupled', not {mass!r}")
+    lumped = (coupmass <= 0) if mass is None else mass == "lumped"
+
+    # grids
+    if not bdf.nodes:
+        raise InputError("the deck has no GRID", source=source)
+    node_ids = np.array(sorted(bdf.nodes), dtype=np.int64)
+    try:
+        xyz = np.array([bdf.nodes[n].get_position() for n in node_ids], dtype=float)
+    except Exception as exc:
+        raise InputError(f"cannot place the grids in the basic system: {exc}", source=source) from None
+    if not np.all(np.isfinite(xyz)):
+        bad = int(node_ids[np.argmax(~np.isfinite(xyz).all(axis=1))])
+        raise InputError(f"GRID {bad} has a non-finite coordinate", source=source)
+    frames = np.tile(np.eye(3), (len(node_ids), 1, 1))
+    cds = np.array([bdf.nodes[n].cd or 0 for n in node_ids])
+    for cd in np.unique(cds[cds != 0]):
+        rows = np.nonzero(cds == cd)[0]
+        coord = bdf.coords.get(int(cd))
+        if coord is None:
+            raise InputError(f"GRID {int(node_ids[rows[0]])}: CD {int(cd)} is not defined", source=source)
+        frames[rows] = coord_basis(coord, xyz[rows])
+
+    user = _element_labels(bdf, substructures, source)
+
+    def label(eid: int, default: str) -> str:
+        return user.get(eid, default)
+
+    ctx = el.Context(node_ids, xyz, frames, label, lumped, wtmass, source)
+    by_type: dict[str, list] = {}
+    for e in list(bdf.elements.values()) + list(bdf.masses.values()):
+        by_type.setdefault(e.type, []).append(e)
+    b = ModelBuilder(name or Path(path).stem)
+    b.add_nodes(node_ids, xyz)
+    blocks = []
+    blocks += el.line_blocks(ctx, by_type.pop("CBAR", []), "CBAR")
+    blocks += el.line_blocks(ctx, by_type.pop("CBEAM", []), "CBEAM")
+    blocks += el.rod_blocks(ctx, by_type.pop("CROD", []), "CROD")
+    blocks += el.rod_blocks(ctx, by_type.pop("CONROD", []), "CONROD")
+    blocks += el.celas_blocks(ctx, by_type.pop("CELAS1", []), "CELAS1")
+    blocks += el.celas_blocks(ctx, by_type.pop("CELAS2", []), "CELAS2")
+    blocks += el.cbush_blocks(ctx, by_type.pop("CBUSH", []), bdf)
+    blocks += el.conm2_blocks(ctx, by_type.pop("CONM2", []), bdf)
+    shells = {t: by_type.pop(t) for t in ("CQUAD4", "CTRIA3") if t in by_type}
+    if shells:
+        from .bdf_shells import shell_blocks
+
+        blocks += shell_blocks(ctx, shells, bdf, k6rot=k6rot)
+    if by_type:  # pragma: no cover - _check_cards lets only supported types through
+        raise InputError(f"element types not converted: {sorted(by_type)}", source=source)
+    for blk in blocks:
+        b.add_block(blk)
+
+    # constraints
+    sid = _spc_id(bdf, spc_id, source)
+    fixed_nodes: dict[int, set] = {}
+    if sid is not None:
+        try:
+            spc = bdf.get_SPCx_node_ids_c1(sid)
+        except Exception as exc:
+            raise InputError(f"SPC set {sid}: {exc}", source=source) from None
+        for nid, comps in spc.items():
+            fixed_nodes.setdefault(int(nid), set()).update(str(comps))
+    for nid in node_ids:
+        ps = bdf.nodes[int(nid)].ps
+        if ps:
+            fixed_nodes.setdefault(int(nid), set()).update(str(ps))
+    for nid, comps in fixed_nodes.items():
+        cc = sorted({int(c) - 1 for c in comps if c.isdigit() and c != "0"})
+        if nid not in bdf.nodes:
+            raise InputError(f"SPC on grid {nid}, which is not defined", source=source)
+        if cc:
+            b.fix(nid, cc)
+    for r in bdf.rigid_elements.values():
+        if r.type != "RBE2":  # pragma: no cover - guarded by _check_cards
+            raise InputError(f"rigid element {r.type} {r.eid} is not supported", source=source)
+        gm = [int(g) for g in r.Gmi]
+        ix = ctx.index([int(r.gn)] + gm, f"RBE2 {r.eid}")
+        if not np.allclose(frames[ix], np.eye(3)):
+            raise InputError(f"RBE2 {r.eid}: grids with a displacement system CD other than basic are not "
+                             "supported on rigid elements", source=source)
+        comps = sorted({int(c) - 1 for c in str(r.cm) if c in "123456"})
+        if not comps or not gm:
+            raise InputError(f"RBE2 {r.eid}: no dependent grid or component", source=source)
+        b.add_rigid_link(int(r.gn), gm, comps)
+
+    try:
+        model = b.build(parameters, autospc=autospc)
+    except ModelError as exc:
+        raise InputError(f"the deck does not make a model: {exc}", source=source) from None
+    fixed = np.zeros((0, 2), np.int64)
+    if autospc:
+        model, fixed = nodal_autospc(model)
+    subs = model.substructures
+    sub_elems = {s: model.elements.ids[model.elements.substructure == i] for i, s in enumerate(subs)}
+    prop_sub: dict[int, str] = {}
+    for e in bdf.elements.values():
+        pid = getattr(e, "pid", None)
+        if isinstance(pid, (int, np.integer)) and pid > 0:
+            prop_sub.setdefault(int(pid), set()).add(label(int(e.eid), f"{e.pid_ref.type} {pid}")
+                                                     if e.pid_ref is not None else str(pid))
+    prop_sub = {p: next(iter(s)) if len(s) == 1 else sorted(s) for p, s in prop_sub.items()}
+    conventions = dict(lumped=lumped, wtmass=wtmass, k6rot=k6rot, autospc=autospc, spc_id=sid,
+                       ignored_cards=ignored)
+    return BdfResult(model, prop_sub, sub_elems, node_ids, xyz, frames, Path(path).resolve(), conventions, fixed)

@@ -1,0 +1,153 @@
+"""Vectors of a reduced basis for the CRE fields and their orthonormalisation (docs/method.md, section 4).
+
+The exact CRE optimum satisfies U - V in span{Z^-1 Pi^T} and U in span{Z^-1 B Z^-1 Pi^T}: besides
+the low eigenmodes, the static responses to unit loads at the sensors (K^-1 Pi^T) are the natural
+basis vectors; K^-1 M K^-1 Pi^T and the responses to the affine pieces K^-1 K_q Phi enrich it.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError, ModelError
+from ..fe.eigen import modes
+from ..fe.linalg import Factorization, factorize
+from ..model.model import Model
+
+log = logging.getLogger(__name__)
+
+ENRICHMENTS = ("sensors", "mass", "parameters")
+
+
+def positive_shift(K: sp.spmatrix, M: sp.spmatrix) -> float:
+    """A small shift s making ``K + s M`` positive definite for a free-free model [rad^2/s^2]."""
+    kd = float(np.abs(K.diagonal()).max())
+    md = float(np.abs(M.diagonal()).max())
+    return 1e-6 * kd / md if md > 0 else 0.0
+
+
+def shifted_stiffness(K: sp.spmatrix, M: sp.spmatrix, solver: str = "auto") -> tuple[Factorization, sp.csr_matrix]:
+    """Factorisation of ``A = K + s M`` (SPD) and A itself, shape (n, n)."""
+    A = (K + positive_shift(K, M) * M).tocsr()
+    return factorize(A, symmetric=True, positive=True, solver=solver), A
+
+
+def orthonormalize(X: np.ndarray, A: sp.spmatrix, *, tol: float = 1e-10,
+                   previous: np.ndarray | None = None) -> np.ndarray:
+    """A-orthonormal basis of span(X) (and of ``previous``, kept first), with rank truncation.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, k)
+        Candidate vectors (any scale).
+    A : sparse, shape (n, n)
+        Symmetric positive definite inner product (K + s M, or M when it is definite).
+    tol : float
+        Directions whose Gram eigenvalue is below ``tol`` times the largest (columns scaled to unit
+        A-norm first) are dropped: the retained vectors are independent to about sqrt(tol).
+    previous : ndarray, shape (n, p), optional
+        An A-orthonormal basis to extend: X is first made A-orthogonal to it (twice, classical
+        Gram-Schmidt), so the old directions are kept exactly.
+
+    Returns
+    -------
+    ndarray, shape (n, r)
+        V with V^T A V = I (to round-off), r <= k (+ p).
+    """
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2:
+        raise InputError(f"array 'X' must be 2-D (n, k), got shape {X.shape}")
+    if previous is not None:
+        for _ in range(2):
+            X = X - previous @ (previous.T @ (A @ X))
+    norms = np.sqrt(np.clip(np.einsum("ij,ij->j", X, A @ X), 0, None))
+    ref = norms.max() if norms.size else 0.0
+    keep = norms > 1e-13 * max(ref, 1e-300)
+    if previous is not None and previous.size:
+        keep &= norms > 1e-7  # already in span(previous)
+    X = X[:, keep] / norms[keep]
+    if X.shape[1] == 0:
+        return previous if previous is not None else X
+    for _ in range(2):  # second pass restores orthogonality lost by the Gram route
+        S = X.T @ (A @ X)
+        S = 0.5 * (S + S.T)
+        lam, Q = np.linalg.eigh(S)
+        big = lam > tol * lam.max()
+        X = X @ (Q[:, big] / np.sqrt(lam[big]))
+        tol = 1e-14
+    X = X[:, ::-1]  # strongest directions first
+    if previous is not None:
+        X = np.column_stack([previous, X])
+    return X
+
+
+def candidate_vectors(model: Model, Pi: sp.spmatrix, *, values=None, n_modes: int = 20,
+                      enrich: Sequence[str] = ("sensors",), parameters: Sequence[str] | None = None,
+                      n_parameter_modes: int | None = None, solver: str = "auto",
+                      factorization: Factorization | None = None) -> dict[str, np.ndarray]:
+    """The candidate basis vectors by family, each of shape (n, k).
+
+    Parameters
+    ----------
+    model : Model
+        Full-order model.
+    Pi : sparse, shape (m, n)
+        Observation matrix of the sensors.
+    values : array_like or dict, optional
+        Parameter values where K and M are taken (default: the model's).
+    n_modes : int
+        Lowest eigenmodes Phi.
+    enrich : sequence of {"sensors", "mass", "parameters"}
+        "sensors": K^-1 Pi^T; "mass": K^-1 M K^-1 Pi^T; "parameters": K^-1 (dK/dk_p) Phi and
+        K^-1 (dM/dk_p) Phi w^2 for the named parameters (responses to the substructure pieces).
+    parameters : sequence of str, optional
+        Parameters for the "parameters" family (default: all).
+    n_parameter_modes : int, optional
+        Modes multiplied by the parameter pieces (default: all ``n_modes``).
+    factorization : Factorization, optional
+        A factorisation of K + s M at ``values`` to reuse.
+
+    Returns
+    -------
+    dict
+        ``{"modes": Phi, "sensors": ..., ...}`` (only the families asked for).
+    """
+    bad = [e for e in enrich if e not in ENRICHMENTS]
+    if bad:
+        raise InputError(f"unknown enrichment {bad[0]!r}; expected some of {ENRICHMENTS}")
+    K, M = model.stiffness(values), model.mass(values)
+    fac = factorization if factorization is not None else shifted_stiffness(K, M, solver)[0]
+    out: dict[str, np.ndarray] = {}
+    md = modes(K, M, min(n_modes, model.n_dof - 1), solver=solver if solver != "dense" else "auto")
+    out["modes"] = md.shapes
+    if "sensors" in enrich or "mass" in enrich:
+        Xs = np.asarray(fac.solve(np.asarray(Pi.T.todense())))
+        Xs = Xs.reshape(model.n_dof, -1)
+        if "sensors" in enrich:
+            out["sensors"] = Xs
+        if "mass" in enrich:
+            out["mass"] = np.asarray(fac.solve(M @ Xs)).reshape(model.n_dof, -1)
+    if "parameters" in enrich:
+        idx = np.arange(len(model.parameters)) if parameters is None else model.parameter_index(list(parameters))
+        nm = md.shapes.shape[1] if n_parameter_modes is None else min(n_parameter_modes, md.shapes.shape[1])
+        Phi = md.shapes[:, :nm]
+        w2 = np.clip(md.omega2[:nm], 0, None)
+        th = model.theta(values)
+        loads = []
+        for p in idx:
+            if np.any(th.dk[:, p] != 0):
+                loads.append(model.stiffness_derivative(int(p), theta=th) @ Phi)
+            if np.any(th.dm[:, p] != 0):
+                loads.append((model.mass_derivative(int(p), theta=th) @ Phi) * w2)
+        if loads:
+            F = np.column_stack(loads)
+            out["parameters"] = np.asarray(fac.solve(F)).reshape(model.n_dof, -1)
+    for k, v in out.items():
+        if not np.all(np.isfinite(v)):
+            raise ModelError(f"basis family '{k}' has non-finite entries (singular stiffness?)")
+    log.info("candidate vectors: %s", {k: v.shape[1] for k, v in out.items()})
+    return out

@@ -1,0 +1,141 @@
+"""A-posteriori check of a reduced CRE against the full-order one, and basis adaptation.
+
+The reduced functional is a Galerkin approximation: with a fixed basis its error grows as the
+parameters move away from the values the basis was built at. :func:`check_reduction` measures it
+at given parameters (one full-order evaluation); :func:`adapt_basis` enriches the basis with the
+full-order fields and with the responses to the pieces of the moving parameters, or rebuilds it
+at the current values, until the check passes.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..cre.problem import CREProblem
+from ..cre.settings import CRESettings
+from ..measurement.modal_data import ModalData
+from ..model.model import Model
+from .basis import candidate_vectors, shifted_stiffness
+from .reduced import ReducedModel, enrich, reduce
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ReductionCheck:
+    """Reduced against full CRE at some parameter values.
+
+    Attributes
+    ----------
+    xi_T_reduced, xi_T_full : float
+        Global CRE [%].
+    J_reduced, J_full : float
+        Cost sum_j z_j e_j^2 / D_j^2.
+    relative_error : float
+        |xi_T_reduced - xi_T_full| / xi_T_full (the reduced CRE is never below the full one up to
+        the change of D^2, being a minimum over a subspace).
+    n_basis : int
+    passed : bool
+        relative_error <= tol.
+    tol : float
+    """
+
+    xi_T_reduced: float
+    xi_T_full: float
+    J_reduced: float
+    J_full: float
+    relative_error: float
+    n_basis: int
+    passed: bool
+    tol: float
+
+    def to_dict(self) -> dict:
+        return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in self.__dict__.items()}
+
+
+def full_norms(model: Model, data: ModalData, settings: CRESettings | None = None, values=None) -> np.ndarray:
+    """Measurement norms G_j computed on the full model, shape (N, m, m), to pass to reduced problems."""
+    m = model.full if isinstance(model, ReducedModel) else model
+    if values is not None:
+        m = m.with_values(values)
+    return CREProblem(m, data, settings).G
+
+
+def check_reduction(reduced: ReducedModel, data: ModalData, values=None, *, settings: CRESettings | None = None,
+                    norms: np.ndarray | None = None, tol: float = 0.01,
+                    full_problem: CREProblem | None = None) -> ReductionCheck:
+    """Compare the reduced and full-order CRE at the given parameters.
+
+    Parameters
+    ----------
+    reduced : ReducedModel
+    data : ModalData
+    values : array_like or dict, optional
+        Parameters (default: the reduced model's).
+    norms : ndarray, shape (N, m, m), optional
+        Measurement norms (default: computed on the full model at its own values).
+    tol : float
+        Relative tolerance on xi_T.
+    """
+    v = reduced._values(values)
+    G = full_norms(reduced.full, data, settings) if norms is None else norms
+    pf = full_problem or CREProblem(reduced.full, data, settings, norms=G)
+    pr = CREProblem(reduced, data, settings, norms=G)
+    cf, cr = pf.cost(v), pr.cost(v)
+    err = abs(cr.xi_T - cf.xi_T) / max(cf.xi_T, 1e-300)
+    out = ReductionCheck(cr.xi_T, cf.xi_T, cr.J, cf.J, float(err), reduced.n_basis, bool(err <= tol), tol)
+    log.info("reduction check: xi_T reduced %.5g%%, full %.5g%%, rel. error %.2e (r = %d)",
+             cr.xi_T, cf.xi_T, err, reduced.n_basis)
+    return out
+
+
+def adapt_basis(reduced: ReducedModel, data: ModalData, values=None, *, parameters: Sequence[str] | None = None,
+                settings: CRESettings | None = None, norms: np.ndarray | None = None, tol: float = 0.01,
+                max_rounds: int = 2, n_parameter_modes: int | None = None,
+                solver: str = "auto") -> tuple[ReducedModel, list[ReductionCheck]]:
+    """Check the reduced CRE at ``values``; enrich (then rebuild) the basis until it passes.
+
+    Round 1 adds, at the current parameters, the full-order CRE fields (U and U - V of every mode)
+    and the responses K^-1 (dK/dk_p) Phi to the pieces of ``parameters``; round 2 rebuilds the basis
+    at the current parameters (modes, sensor statics, pieces) and keeps the old vectors.
+
+    Returns
+    -------
+    reduced : ReducedModel
+        At ``values`` (its ``full`` too), possibly with a new basis.
+    checks : list of ReductionCheck
+        The first check and one after every change of basis.
+    """
+    v = reduced._values(values)
+    red = reduced.with_values(v)
+    full = red.full
+    G = full_norms(full, data, settings) if norms is None else norms
+    pf = CREProblem(full, data, settings, norms=G)
+    checks = [check_reduction(red, data, v, settings=settings, norms=G, tol=tol, full_problem=pf)]
+    rounds = 0
+    while not checks[-1].passed and rounds < max_rounds:
+        rounds += 1
+        if rounds == 1:
+            res = pf.evaluate(v, n_model_modes=0)
+            vecs = [np.real(res.U), np.imag(res.U), np.real(res.U - res.V), np.imag(res.U - res.V)]
+            K, M = full.stiffness(), full.mass()
+            fac, _ = shifted_stiffness(K, M, solver)
+            Pi = data.sensors.observation(full.dofmap)
+            fam = candidate_vectors(full, Pi, n_modes=red.families.get("modes", 20),
+                                    enrich=("parameters",), parameters=parameters,
+                                    n_parameter_modes=n_parameter_modes, solver=solver, factorization=fac)
+            vecs += [fam["modes"]] + ([fam["parameters"]] if "parameters" in fam else [])
+            X = np.column_stack([x for x in vecs if np.any(x)])
+            red = enrich(red, X)
+            log.info("basis enriched to %d vectors", red.n_basis)
+        else:
+            red = reduce(full, data.sensors, n_modes=red.families.get("modes", 20), enrich=("sensors", "parameters"),
+                         parameters=parameters, n_parameter_modes=n_parameter_modes, solver=solver,
+                         extra=red.basis)
+            log.info("basis rebuilt: %d vectors", red.n_basis)
+        checks.append(check_reduction(red, data, v, settings=settings, norms=G, tol=tol, full_problem=pf))
+    return red, checks

@@ -1,0 +1,160 @@
+"""The paper's whole procedure on a model and a test, with its report (result.json, tables, figures).
+
+Used by ``recalage demo`` and ``recalage run``. ``result.json`` (schema ``recalage.result/1``,
+docs/result-json.md) is written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from .cre.problem import CREProblem, CREResult
+from .cre.settings import CRESettings
+from .io.atomic import atomic_open
+from .measurement.modal_data import ModalData
+from .model.model import Model
+from .report import figures, tables
+from .updating.localise import localise
+from .updating.loop import UpdateResult, UpdateSettings, update
+
+log = logging.getLogger(__name__)
+
+SCHEMA = "recalage.result/1"
+
+
+@dataclass(frozen=True)
+class ProcedureResult:
+    """Outcome of :func:`run_procedure`.
+
+    Attributes
+    ----------
+    initial : CREResult
+        Evaluation of the initial model with all the channels.
+    update : UpdateResult
+        Sensor report and iteration history.
+    summary : dict
+        The content of result.json.
+    text : str
+        The printed report.
+    files : tuple of Path
+        Files written.
+    """
+
+    initial: CREResult
+    update: UpdateResult
+    summary: dict
+    text: str
+    files: tuple = field(default=())
+
+
+def run_procedure(model: Model, data: ModalData, *, cre: CRESettings | None = None,
+                  settings: UpdateSettings | None = None, check_sensors: bool = True,
+                  reference: dict | None = None, planted: dict | None = None, out: str | Path | None = None,
+                  figures_on: bool = True, name: str = "", progress: Callable[[str], None] | None = None,
+                  executor=None) -> ProcedureResult:
+    """Sensor check, localisation, correction loop; report.
+
+    Parameters
+    ----------
+    model : Model
+    data : ModalData
+    cre : CRESettings, optional
+    settings : UpdateSettings, optional
+    check_sensors : bool
+    reference : dict, optional
+        Known true parameter values (synthetic examples), for Table 1.
+    planted : dict, optional
+        What a synthetic example planted, copied to result.json.
+    out : path, optional
+        Directory for result.json and figures (created).
+    """
+    say = progress or (lambda m: None)
+    problem = CREProblem(model, data, cre, executor=executor)
+    initial = problem.evaluate()
+    loc0 = localise(initial, delta=(settings or UpdateSettings()).delta)
+    say(f"initial model: xi_T = {initial.xi_T:.3f} % with all {data.sensors.n} channels")
+    res = update(problem, settings, check=check_sensors, progress=say)
+    rep = res.sensors
+    it0 = res.iterations[0]
+    loc1 = localise(it0.result, delta=(settings or UpdateSettings()).delta)
+    final_params = res.parameters
+    init_vals = it0.values
+    parts = []
+    parts.append(tables.mode_table(initial, "Initial quality (all channels)"))
+    parts.append(tables.contribution_table(initial.sensor_labels, initial.sensor_T,
+                                           "Sensor indicator over modes (eq. 20), all channels", top=15,
+                                           what="sensor"))
+    if rep is not None:
+        if rep.actions:
+            lines = ["Defective channels:"]
+            for a in rep.actions:
+                fac = "" if a.to_dict()["factor"] is None else f", factor {a.factor:.4g}"
+                lines.append(f"  {'/'.join(a.sensors)}: {a.diagnosis} -> {a.action}{fac} (z = {a.z_before:.1f})")
+            parts.append("\n".join(lines))
+        else:
+            parts.append("Defective channels: none found")
+    parts.append(tables.contribution_table(loc0.labels, loc0.contributions,
+                                           "Localisation with all channels (eq. 15)"))
+    parts.append(tables.contribution_table(loc1.labels, loc1.contributions,
+                                           "Localisation after sensor handling (eq. 15)"))
+    parts.append(tables.history_table(res.iterations))
+    if final_params:
+        parts.append(tables.correction_table({n: init_vals[n] for n in final_params}, final_params, reference))
+    parts.append(f"xi_T: {it0.xi_T:.3f} % -> {res.final.xi_T:.3f} % ({res.stop_reason})")
+    text = "\n\n".join(parts)
+    summary = {
+        "schema": SCHEMA,
+        "name": name or model.name,
+        "n_dof": model.n_dof,
+        "n_modes": data.n_modes,
+        "n_sensors": data.sensors.n,
+        "settings": {"r": problem.settings.r, "gamma": problem.settings.gamma, "norm": problem.settings.norm,
+                     "norm_mass": problem.settings.norm_mass, "norm_scale": problem.settings.norm_scale,
+                     **{k: (list(v) if isinstance(v, tuple) else v)
+                        for k, v in (settings or UpdateSettings()).__dict__.items()}},
+        "defective_sensors": [] if rep is None else rep.defective,
+        "sensor_actions": [] if rep is None else [a.to_dict() for a in rep.actions],
+        "sensor_indicator_initial": {s: float(v) for s, v in zip(initial.sensor_labels, initial.sensor_T)},
+        "localization_initial": loc0.to_dict(),
+        "localization": loc1.to_dict(),
+        "xi_T_all_channels": initial.xi_T,
+        "xi_T_initial": it0.xi_T,
+        "xi_T_final": res.final.xi_T,
+        "stop_reason": res.stop_reason,
+        "iterations": [it.to_dict() for it in res.iterations],
+        "parameters": {k: float(v) for k, v in final_params.items()},
+        "initial_parameters": {k: float(init_vals[k]) for k in final_params},
+    }
+    if reference:
+        summary["reference"] = {k: float(v) for k, v in reference.items() if k in final_params}
+    if planted:
+        summary["planted"] = planted
+    files = []
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        with atomic_open(out / "result.json") as fh:
+            json.dump(summary, fh, indent=2)
+        files.append(out / "result.json")
+        with atomic_open(out / "report.txt") as fh:
+            fh.write(text + "\n")
+        files.append(out / "report.txt")
+        if figures_on:
+            bad = summary["defective_sensors"]
+            files.append(figures.bar_figure(out / "localization_initial.png", loc0.labels, loc0.contributions,
+                                            title="Localisation, all channels (paper Fig. 3)",
+                                            xlabel="substructure", ylabel="xi_ET^2", highlight=loc0.selected))
+            files.append(figures.bar_figure(out / "sensors.png", initial.sensor_labels, initial.sensor_T,
+                                            title="Sensor indicator (paper Fig. 4)", xlabel="sensor",
+                                            ylabel="xi_sens_T^2", highlight=bad))
+            files.append(figures.bar_figure(out / "localization.png", loc1.labels, loc1.contributions,
+                                            title="Localisation after sensor handling (paper Fig. 5)",
+                                            xlabel="substructure", ylabel="xi_ET^2", highlight=loc1.selected))
+            files.append(figures.per_mode_sensor_figure(out / "sensors_per_mode.png", initial.sensor_labels,
+                                                        initial.sensor, initial.weights, initial.mode_labels,
+                                                        title="Sensor indicator per mode (paper Fig. 6)"))
+    return ProcedureResult(initial, res, summary, text, tuple(files))
