@@ -13,7 +13,7 @@ SOLVERS = ["superlu", pytest.param("pardiso", marks=pytest.mark.skipif(not pardi
                                                                         reason="pypardiso not installed"))]
 
 
-def plane_frame(n: int = 60):
+def plane_frame(n: int = 30):
     """An L-shaped clamped 3D frame (two legs at right angles): distinct, coupled modes."""
     s = np.linspace(0.0, 1.0, n + 1)
     leg1 = np.column_stack([0 * s, 0 * s, 1.5 * s])

@@ -108,7 +108,8 @@ FV5_E, FV5_NU, FV5_RHO, FV5_L, FV5_SIDE = 200e9, 0.3, 8000.0, 10.0, 2.0
 FV5_REF = np.array([42.65, 42.65, 71.20, 125.00, 148.15, 148.15, 213.61, 283.47, 283.47])
 
 
-def fv5_frequencies(n_elem: int, *, timoshenko: bool = True, kappa: float = 0.85) -> np.ndarray:
+def fv5_frequencies(n_elem: int, *, timoshenko: bool = True, kappa: float = 0.85,
+                    rotary_inertia: bool | None = None, n_modes: int = 9) -> np.ndarray:
     """NAFEMS FV5 deep simply supported beam (10 m, 2 x 2 m): end A u=v=w=thx=0, end B v=w=0."""
     g = FV5_E / (2 * (1 + FV5_NU))
     a = FV5_SIDE**2
@@ -120,24 +121,31 @@ def fv5_frequencies(n_elem: int, *, timoshenko: bool = True, kappa: float = 0.85
     conn = np.column_stack([np.arange(n_elem), np.arange(1, n_elem + 1)])
     b.add_block(frame3d(np.arange(n_elem), conn, b.coordinates(conn), [0.0, 1.0, 0.0], E=FV5_E, G=g, A=a, Iy=i,
                         Iz=i, J=j, rho=FV5_RHO, group="beam", timoshenko=timoshenko, shear_factor_y=kappa,
-                        shear_factor_z=kappa))
+                        shear_factor_z=kappa, rotary_inertia=rotary_inertia))
     b.fix(0, (0, 1, 2, 3))
     b.fix(n_elem, (1, 2))
     m = b.build("none")
-    return modes(m.stiffness(), m.mass(), 9).frequencies_hz
+    return modes(m.stiffness(), m.mass(), n_modes).frequencies_hz
 
 
-def timoshenko_simply_supported_hz(n: int, kappa: float) -> float:
-    """Lowest root of the Timoshenko frequency equation (shear and rotary inertia), mode n."""
+def simply_supported_hz(n: int, kappa: float, *, shear: bool = True, rotary: bool = True) -> float:
+    """Lowest root of the Timoshenko frequency equation, mode n (shear and rotary inertia optional).
+
+    (kGA k^2 - rho A w^2)(E I k^2 + kGA - rho I w^2) - (kGA k)^2 = 0, k = n pi / L; without shear
+    (kGA -> infinity) it reduces to Rayleigh's w^2 = E I k^4 / (rho A + rho I k^2).
+    """
     a = FV5_SIDE**2
     i = FV5_SIDE**4 / 12
-    kga = kappa * FV5_E / (2 * (1 + FV5_NU)) * a
     k = n * np.pi / FV5_L
-    # (kGA k^2 - rho A w2)(E I k^2 + kGA - rho I w2) - (kGA k)^2 = 0
-    c2 = FV5_RHO * a * FV5_RHO * i
-    c1 = -(kga * k**2 * FV5_RHO * i + FV5_RHO * a * (FV5_E * i * k**2 + kga))
-    c0 = kga * k**2 * FV5_E * i * k**2
-    w2 = np.roots([c2, c1, c0]).real.min()
+    ri = FV5_RHO * i if rotary else 0.0
+    if not shear:
+        w2 = FV5_E * i * k**4 / (FV5_RHO * a + ri * k**2)
+    else:
+        kga = kappa * FV5_E / (2 * (1 + FV5_NU)) * a
+        c2 = FV5_RHO * a * ri
+        c1 = -(kga * k**2 * ri + FV5_RHO * a * (FV5_E * i * k**2 + kga))
+        c0 = kga * k**2 * FV5_E * i * k**2
+        w2 = -c0 / c1 if ri == 0 else np.roots([c2, c1, c0]).real.min()
     return float(np.sqrt(w2) / (2 * np.pi))
 
 
@@ -146,13 +154,16 @@ def test_timoshenko_deep_beam_matches_nafems_fv5():
     np.testing.assert_allclose(f, FV5_REF, rtol=5e-4)
 
 
-def test_timoshenko_bending_converges_to_timoshenko_closed_form():
+@pytest.mark.parametrize("shear,rotary", [(True, True), (True, False), (False, True)],
+                         ids=["timoshenko", "shear-only", "rayleigh"])
+def test_deep_beam_bending_converges_to_its_closed_form(shear, rotary):
     kappa = 5 / 6
-    ref = np.array([timoshenko_simply_supported_hz(n, kappa) for n in (1, 2, 3)])
+    ref = np.array([simply_supported_hz(n, kappa, shear=shear, rotary=rotary) for n in (1, 2, 3)])
     err = []
     for n_elem in (5, 10, 20, 160):
-        f = fv5_frequencies(n_elem, kappa=kappa)
-        bending = f[[0, 4, 7]]  # pairs: 1, (torsion, axial), 2, (torsion), 3
+        f = fv5_frequencies(n_elem, kappa=kappa, timoshenko=shear, rotary_inertia=rotary, n_modes=12)
+        double = np.nonzero(np.diff(f) < 1e-8 * f[1:])[0]  # bending modes come in pairs (square section)
+        bending = f[double[:3]]
         err.append(np.abs(bending / ref - 1))
     err = np.array(err)
     assert np.all(np.diff(err, axis=0) < 0)

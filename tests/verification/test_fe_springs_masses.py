@@ -86,7 +86,8 @@ def column_with_arm(rigid: bool, *, offset_mass: bool = False, offset=None) -> n
                         group="column", **SEC))
     inertia = np.array([[[0.02, 0.001, 0.0], [0.001, 0.03, 0.0], [0.0, 0.0, 0.015]]])
     if offset_mass:
-        b.add_block(point_masses([1], [n], [5.0], "mass", inertia=inertia, offset=[arm_end - [0, 0, 1.2] if offset is None else offset]))
+        e = arm_end - [0.0, 0.0, 1.2] if offset is None else offset
+        b.add_block(point_masses([1], [n], [5.0], "mass", inertia=inertia, offset=[e]))
     else:
         b.add_block(point_masses([1], [100], [5.0], "mass", inertia=inertia))
         if rigid:

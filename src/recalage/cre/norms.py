@@ -51,8 +51,12 @@ def sensor_mass(model: Model, sensors: Sensors, Pi: sp.csr_matrix, how: str, val
         for key in set(keys):
             idx = [i for i, k in enumerate(keys) if k == key]
             if key[3]:
-                raise InputError("the kinetic norm with 'uniform' mass needs translational sensors; "
-                                 "use norm_mass = 'condensed' for rotation channels")
+                # rotation channels: the rotary inertia on that axis (diagonal of M) shared equally
+                labels = model.dofmap.free_labels()
+                md = M.diagonal()
+                tot = sum(key[c] ** 2 * md[labels[:, 1] == 3 + c].sum() for c in range(3))
+                out[idx] = tot / len(idx)
+                continue
             rt = _rigid_translation(model, np.asarray(key[:3]))
             out[idx] = float(rt @ (M @ rt)) / len(idx)
         return np.diag(out)

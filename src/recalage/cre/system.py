@@ -111,7 +111,7 @@ def solve_mode(model, theta, K, M, Pi, G, ut, omega: float, c: float, gamma: flo
         As = sp.diags(s) @ A @ sp.diags(s)
         fac = factorize(As.tocsr(), symmetric=True, positive=False, solver=solver)
         rhs = np.concatenate([np.zeros(n, dtype=f.dtype), cg * f])
-        x = s * fac.solve(s * rhs)
+        x = _refined_solve(fac, As, s, rhs)
         X1, U = x[:n], x[n:]
     if form == "schur":
         U, X1 = _solve_schur(Z, B, P, f, cg, solver)
@@ -126,7 +126,7 @@ def solve_mode(model, theta, K, M, Pi, G, ut, omega: float, c: float, gamma: flo
     if gradient:
         HU = gamma * (K @ U) + (1 - gamma) * w2 * (M @ U)
         g = np.concatenate([np.zeros(n, dtype=HU.dtype), HU])
-        lam = s * fac.solve(s * g)
+        lam = _refined_solve(fac, As, s, g)
         l1, l2 = lam[:n], lam[n:]
         fk = _forms(model.k_pieces, [X1, U, V, l1, l1, l2], [X1, U, V, X1, U, X1])
         fm = _forms(model.m_pieces, [UW, U, W, l1, l1, l2], [UW, U, W, X1, U, X1])
@@ -155,6 +155,28 @@ def solve_mode(model, theta, K, M, Pi, G, ut, omega: float, c: float, gamma: flo
         dm = (1 - gamma) / 2 * w2 * fm[:, 1] - adj_m
         grad_D2 = theta.dk.T @ dk + theta.dm.T @ dm
     return ModeSolution(U, V, W, xi2, float(e2), D2, d, sensor, piece_k, piece_m, element, grad_e2, grad_D2)
+
+
+def _refined_solve(fac, As, s, b, steps: int = 3):
+    """Solve A x = b with the factorised scaled matrix As = S A S, plus iterative refinement.
+
+    Refinement recovers the accuracy that pivot perturbation (PARDISO) or the conditioning of the
+    saddle system costs; it stops once the residual no longer decreases.
+    """
+    bs = s * b
+    y = fac.solve(bs)
+    r = bs - As @ y
+    rn = np.linalg.norm(r)
+    for _ in range(steps):
+        if rn <= 1e-15 * np.linalg.norm(bs):
+            break
+        y2 = y + fac.solve(r)
+        r2 = bs - As @ y2
+        rn2 = np.linalg.norm(r2)
+        if rn2 >= rn:
+            break
+        y, r, rn = y2, r2, rn2
+    return s * y
 
 
 def _solve_schur(Z, B, P, f, cg, solver):

@@ -92,8 +92,12 @@ def modes(K, M, n_modes: int, *, shift_hz: float | None = None, solver: str = "a
         fac = factorize(A, symmetric=True, positive=sigma <= 0, solver=solver)
         op = spla.LinearOperator((n, n), matvec=lambda x: fac.solve(x), dtype=float)
         ncv = min(n, max(2 * n_modes + 1, n_modes + 20))
-        with single_thread_blas():
-            lam, phi = spla.eigsh(K, k=n_modes, M=M, sigma=sigma, OPinv=op, which="LM", ncv=ncv, tol=tol)
+        try:
+            with single_thread_blas():
+                lam, phi = spla.eigsh(K, k=n_modes, M=M, sigma=sigma, OPinv=op, which="LM", ncv=ncv, tol=tol)
+        except spla.ArpackError as exc:  # a singular K - sigma M that the factorisation let through
+            raise ModelError(f"the eigensolver failed (n={n}); K - sigma M is probably singular: a mechanism "
+                             f"(DOFs with neither stiffness to the supports nor mass). ARPACK: {exc}") from exc
         order = np.argsort(lam)
         lam, phi = lam[order], phi[:, order]
     mass = np.einsum("ij,ij->j", phi, (M @ phi))

@@ -93,6 +93,7 @@ def frame3d(
     shear_factor_z: float | np.ndarray = 5 / 6,
     lumped: bool = False,
     nsm=0.0,
+    rotary_inertia: bool | None = None,
 ) -> ElementBlock:
     """3D frame elements, 12 DOF, in basic coordinates.
 
@@ -111,13 +112,15 @@ def frame3d(
     rho : float or array_like
         Density [kg/m^3].
     timoshenko : bool
-        Add shear flexibility with shear areas ``k_y A`` and ``k_z A``, and the rotary inertia
-        of the section (rho Iy, rho Iz) to the mass.
+        Add shear flexibility with shear areas ``k_y A`` and ``k_z A``.
     lumped : bool
         Lumped mass: rho A L / 2 on each translation and rho (Iy + Iz) L / 2 on the torsion
-        rotation; bending rotations carry no mass.
+        rotation; bending rotations carry rho I L / 2 with rotary inertia, nothing otherwise.
     nsm : float or array_like
         Non-structural mass per length [kg/m].
+    rotary_inertia : bool, optional
+        Add the rotary inertia of the section in bending (rho Iz, rho Iy per length, rotation
+        interpolated linearly). Default: with ``timoshenko``, as Timoshenko's theory has it.
 
     Returns
     -------
@@ -172,7 +175,8 @@ def frame3d(
             mt[:, i, j] = c * Ip * L / 6
         mt[np.ix_(np.arange(n), iy_, iy_)] = _bending_mass(n, L, mu)
         mt[np.ix_(np.arange(n), iz_, iz_)] = _bending_mass(n, L, mu) * sz[None, :, None] * sz[None, None, :]
-    if timoshenko:  # rotary inertia of the section belongs to Timoshenko's theory
+    with_rotary = timoshenko if rotary_inertia is None else bool(rotary_inertia)
+    if with_rotary:
         if lumped:
             for i, rI in ((4, rho * Iy), (10, rho * Iy), (5, rho * Iz), (11, rho * Iz)):
                 mt[:, i, i] += rI * L / 2

@@ -68,16 +68,21 @@ class _Pardiso:
             self.a = sp.csr_matrix(a)
             self.a.sort_indices()
         self.solver = pypardiso.PyPardisoSolver(mtype=self.mtype)
-        # iparm(11), (13): scaling and weighted matching help symmetric indefinite saddle systems
         if self.mtype == -2:
-            self.solver.set_iparm(10, 1)
-            self.solver.set_iparm(12, 1)
+            # pypardiso's set_iparm is 1-based. iparm(1)=1: use these values; (2)=2: METIS ordering;
+            # (10)=8: pivot perturbation 1e-8; (11)=1, (13)=1: scaling and weighted matching, which
+            # saddle-point systems need for accurate pivots (MKL's advice for mtype -2).
+            for i, v in ((1, 1), (2, 2), (10, 8), (11, 1), (13, 1)):
+                self.solver.set_iparm(i, v)
         try:
             self.solver.factorize(self.a)
         except Exception as exc:  # PyPardisoError carries the code
             raise ModelError(f"PARDISO could not factorise the matrix (n={a.shape[0]}): {exc}") from exc
-        if self.mtype == 2 and self.solver.get_iparm(29) != 0:
-            raise ModelError("matrix is not positive definite (PARDISO found a zero or negative pivot)")
+        if self.mtype == 2:
+            # no unconditional iterative refinement (MKL's default for SPD): with it the solve is not
+            # a fixed linear operator (1e-3 nonlinearity on a free-free beam's K - sigma M), which
+            # spoiled shift-invert Lanczos eigenvalues by up to 1e-3
+            self.solver.set_iparm(8, 0)
 
     def solve(self, b):
         b = np.asarray(b)

@@ -133,6 +133,12 @@ def dof_transformation(R: np.ndarray, h: np.ndarray) -> np.ndarray:
     return G
 
 
+def to_basic(B: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Operators on local projected DOFs (n_elem, ..., n_dof) -> on basic DOFs, with G (n_elem, n_dof, n_dof)."""
+    shp = B.shape
+    return np.matmul(B.reshape(shp[0], -1, shp[-1]), G).reshape(shp)
+
+
 def to_material(B: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """Strain operators from element axes to material axes rotated by ``phi`` (per element).
 
@@ -145,14 +151,16 @@ def to_material(B: np.ndarray, phi: np.ndarray) -> np.ndarray:
     return np.einsum("eab,egbj->egaj", T, B)
 
 
-def _outer(Ba: np.ndarray, Bb: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """sum_g w_g Ba_g^T Bb_g for rows Ba, Bb of shape (n_elem, n_gp, n_dof); shape (n_elem, n_dof, n_dof)."""
-    return np.matmul((Ba * w[:, :, None]).transpose(0, 2, 1), Bb)
+def _gram(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """sum_r X_r^T Y_r over the rows r of X, Y (n_elem, n_rows, n_dof): shape (n_elem, n_dof, n_dof).
+
+    One batched product per piece (rows stacked so that symmetric sums need no extra pass).
+    """
+    return np.matmul(np.ascontiguousarray(X.transpose(0, 2, 1)), Y)
 
 
-def _sym_entry(Ba, Bb, w, same: bool) -> np.ndarray:
-    k = _outer(Ba, Bb, w)
-    return k if same else k + k.transpose(0, 2, 1)
+def _rows(*arrays: np.ndarray) -> np.ndarray:
+    return np.concatenate(arrays, axis=1)
 
 
 def stiffness_pieces(section: ShellSection, Bm, Bk, w_mb, Bs, w_s, bd, w_d, drilling: float,
@@ -166,8 +174,9 @@ def stiffness_pieces(section: ShellSection, Bm, Bk, w_mb, Bs, w_s, bd, w_d, dril
         Membrane strain and curvature operators in material axes, at the points ``w_mb`` weigh.
     w_mb : ndarray, shape (n_elem, n_gp)
         Quadrature weight times the area Jacobian [m^2].
-    Bs : ndarray, shape (n_elem, n_gs, 2, n_dof)
-        Transverse shear operator in material axes; weights ``w_s`` (n_elem, n_gs).
+    Bs : ndarray, shape (n_elem, n_gs, 2, n_dof), or None
+        Transverse shear operator in material axes; weights ``w_s`` (n_elem, n_gs). None for a
+        Kirchhoff element (no shear piece).
     bd : ndarray, shape (n_elem, n_gd, n_dof)
         Drilling residual ``theta_z - omega``; weights ``w_d``.
     drilling : float
@@ -180,49 +189,70 @@ def stiffness_pieces(section: ShellSection, Bm, Bk, w_mb, Bs, w_s, bd, w_d, dril
     if split not in ("entries", "groups"):
         raise InputError(f"split must be 'entries' or 'groups', not {split!r}")
     out: dict = {}
-    fam_ops = {"membrane": (Bm, Bm, w_mb, section.A, ENTRIES_3), "coupling": (Bm, Bk, w_mb, section.B, ENTRIES_3),
-               "bending": (Bk, Bk, w_mb, section.D, ENTRIES_3), "shear": (Bs, Bs, w_s, section.S, ENTRIES_2)}
-    for fam, (X, Y, w, C, entries) in fam_ops.items():
+    sA, sD = np.abs(section.A).max(), np.abs(section.D).max()
+    fams = {"membrane": (Bm, Bm, w_mb, section.A, ENTRIES_3, sA),
+            "coupling": (Bm, Bk, w_mb, section.B, ENTRIES_3, np.sqrt(sA * sD)),
+            "bending": (Bk, Bk, w_mb, section.D, ENTRIES_3, sD)}
+    if Bs is not None:
+        fams["shear"] = (Bs, Bs, w_s, section.S, ENTRIES_2, np.abs(section.S).max())
+    for fam, (X, Y, w, C, entries, ref) in fams.items():
         mat = FAMILIES[fam]
-        total = None
-        for r, c, name in entries:
-            v = C[r, c]
-            ref = np.sqrt(np.abs(section.A).max() * np.abs(section.D).max()) if fam == "coupling" else np.abs(C).max()
-            if abs(v) <= 1e-13 * ref:
-                continue
+        live = [(r, c, name) for r, c, name in entries if abs(C[r, c]) > 1e-13 * ref]
+        if not live:
+            continue
+        wX = X * w[:, :, None, None]
+        if split == "groups":
+            Cz = np.zeros_like(C)
+            for r, c, _ in live:
+                Cz[r, c] = Cz[c, r] = C[r, c]
+            CY = np.einsum("ab,egbd->egad", Cz, Y)
+            n_e, ng, nr, nd = X.shape
             if fam == "coupling":
-                k = _outer(X[:, :, r], Y[:, :, c], w)
-                if r != c:
-                    k = k + _outer(X[:, :, c], Y[:, :, r], w)
-                k = k + k.transpose(0, 2, 1)
+                CX = np.einsum("ab,egbd->egad", Cz, X)
+                Xr = _rows(wX.reshape(n_e, ng * nr, nd), (Y * w[:, :, None, None]).reshape(n_e, ng * nr, nd))
+                out[fam] = _gram(Xr, _rows(CY.reshape(n_e, ng * nr, nd), CX.reshape(n_e, ng * nr, nd)))
             else:
-                k = _sym_entry(X[:, :, r], Y[:, :, c], w, r == c)
+                out[fam] = _gram(wX.reshape(n_e, ng * nr, nd), CY.reshape(n_e, ng * nr, nd))
+            continue
+        for r, c, name in live:
+            v = C[r, c]
+            if fam == "coupling":
+                wY = Y * w[:, :, None, None]
+                if r == c:
+                    k = _gram(_rows(wX[:, :, r], wY[:, :, r]), _rows(Y[:, :, r], X[:, :, r]))
+                else:
+                    k = _gram(_rows(wX[:, :, r], wY[:, :, c], wX[:, :, c], wY[:, :, r]),
+                              _rows(Y[:, :, c], X[:, :, r], Y[:, :, r], X[:, :, c]))
+            elif r == c:
+                k = _gram(wX[:, :, r], X[:, :, r])
+            else:
+                k = _gram(_rows(wX[:, :, r], wX[:, :, c]), _rows(X[:, :, c], X[:, :, r]))
             k *= v
-            if split == "entries":
-                out[f"{fam}:{mat}{name}"] = k
-            else:
-                total = k if total is None else total + k
-        if split == "groups" and total is not None:
-            out[fam] = total
+            out[f"{fam}:{mat}{name}"] = k
     if drilling > 0:
-        out["drill"] = _outer(bd, bd, w_d) * (drilling * section.A[2, 2])
+        out["drill"] = _gram(bd * (w_d * (drilling * section.A[2, 2]))[:, :, None], bd)
     return out
 
 
-def mass_pieces(section: ShellSection, Nu, Nv, Nw, Ntx, Nty, w) -> dict:
+def mass_pieces(section: ShellSection, Nt, w) -> dict:
     """Consistent mass pieces: ``translation`` (rho_t), ``rotation`` (rho_i), ``offset`` (rho_s).
 
-    N* : ndarray, shape (n_elem, n_gp, n_dof)
-        Local displacement (u, v, w) and rotation (theta_x, theta_y) interpolation rows, already
-        mapped to basic DOFs.
+    Parameters
+    ----------
+    section : ShellSection
+    Nt : ndarray, shape (n_elem, n_gp, 5, n_dof)
+        Interpolation of the local (u, v, w, theta_x, theta_y), mapped to basic DOFs.
     w : ndarray, shape (n_elem, n_gp)
     """
-    out = {"translation": section.rho_t * (_outer(Nu, Nu, w) + _outer(Nv, Nv, w) + _outer(Nw, Nw, w))}
+    n_e, ng, _, nd = Nt.shape
+    wN = Nt * w[:, :, None, None]
+    out = {"translation": _gram(wN[:, :, :3].reshape(n_e, 3 * ng, nd) * section.rho_t, Nt[:, :, :3].reshape(n_e, 3 * ng, nd))}
     if section.rho_i > 0:
-        out["rotation"] = section.rho_i * (_outer(Ntx, Ntx, w) + _outer(Nty, Nty, w))
+        out["rotation"] = _gram(wN[:, :, 3:].reshape(n_e, 2 * ng, nd) * section.rho_i, Nt[:, :, 3:].reshape(n_e, 2 * ng, nd))
     if section.rho_s != 0:
-        k = _outer(Nu, Nty, w) - _outer(Nv, Ntx, w)
-        out["offset"] = section.rho_s * (k + k.transpose(0, 2, 1))
+        Nu, Nv, Ntx, Nty = Nt[:, :, 0], Nt[:, :, 1], Nt[:, :, 3], Nt[:, :, 4]
+        wu, wv, wtx, wty = (wN[:, :, i] * section.rho_s for i in (0, 1, 3, 4))
+        out["offset"] = _gram(_rows(wu, wty, -wv, -wtx), _rows(Nty, Nu, Ntx, Nv))
     return out
 
 

@@ -18,8 +18,9 @@ import numpy as np
 from ..errors import InputError
 from .block import ElementBlock
 from .materials import ShellSection
+from .shell_kirchhoff import curvature, midside_rotations
 from .shell import (DEFAULT_DRILLING, check_inputs, dof_transformation, frames, lumped_mass_pieces,
-                    make_block, mass_pieces, section_properties, stiffness_pieces, to_material)
+                    make_block, mass_pieces, section_properties, stiffness_pieces, to_basic, to_material)
 
 XI_NODES = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 _G = 1 / np.sqrt(3.0)
@@ -57,24 +58,76 @@ def _covariant_shear(xy: np.ndarray, xi: float, eta: float, direction: int) -> n
     return row
 
 
-def local_operators(xy: np.ndarray):
+_G3 = np.sqrt(0.6)
+GAUSS_3X3 = np.array([[a, b] for b in (-_G3, 0.0, _G3) for a in (-_G3, 0.0, _G3)])
+W_3X3 = np.array([wa * wb for wb in (5 / 9, 8 / 9, 5 / 9) for wa in (5 / 9, 8 / 9, 5 / 9)])
+EDGES = ((0, 1), (1, 2), (2, 3), (3, 0))
+
+
+def midside(xi: float, eta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Serendipity mid-side functions of edges 1-2, 2-3, 3-4, 4-1 (4,), natural derivatives (2, 4)."""
+    N = np.array([0.5 * (1 - xi**2) * (1 - eta), 0.5 * (1 + xi) * (1 - eta**2),
+                  0.5 * (1 - xi**2) * (1 + eta), 0.5 * (1 - xi) * (1 - eta**2)])
+    dN = np.array([[-xi * (1 - eta), 0.5 * (1 - eta**2), -xi * (1 + eta), -0.5 * (1 - eta**2)],
+                   [-0.5 * (1 - xi**2), -eta * (1 + xi), 0.5 * (1 - xi**2), eta * (xi - 1)]])
+    return N, dN
+
+
+def _allman_rows(xy: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Allman enrichment of (u, v) per nodal drilling rotation.
+
+    Edge k = (i, j) adds ``M_k (theta_j - theta_i) / 8 * (y_j - y_i, x_i - x_j)`` (a quadratic
+    normal displacement whose end slopes follow the rotations). ``M`` (n_elem, 4) holds the
+    mid-side functions or one of their derivatives at a point; returns the coefficients of
+    theta_1..4 in u and in v, shape (n_elem, 4) each.
+    """
+    cu = np.zeros_like(M)
+    cv = np.zeros_like(M)
+    for k, (i, j) in enumerate(EDGES):
+        dy = M[:, k] * (xy[:, j, 1] - xy[:, i, 1]) / 8
+        dxm = M[:, k] * (xy[:, i, 0] - xy[:, j, 0]) / 8
+        cu[:, j] += dy
+        cu[:, i] -= dy
+        cv[:, j] += dxm
+        cv[:, i] -= dxm
+    return cu, cv
+
+
+def serendipity_corner_derivatives(xi: float, eta: float) -> np.ndarray:
+    """Natural derivatives (2, 4) of the 8-node serendipity corner functions."""
+    a, b = XI_NODES[:, 0], XI_NODES[:, 1]
+    return np.array([0.25 * a * (1 + b * eta) * (2 * a * xi + b * eta),
+                     0.25 * b * (1 + a * xi) * (a * xi + 2 * b * eta)])
+
+
+def local_operators(xy: np.ndarray, membrane: str = "allman", bending: str = "mitc4"):
     """Strain operators of flat quadrilaterals in the element frame (local DOFs).
 
     Parameters
     ----------
     xy : ndarray, shape (n_elem, 4, 2)
+    membrane : {"allman", "bbar"}
+        Allman-type drilling interpolation of the in-plane displacements (3 x 3 points), or
+        bilinear displacements with the in-plane shear strain at the centre (2 x 2 points).
 
     Returns
     -------
-    Bm, Bk, Bs : ndarray, shapes (n_elem, 4, 3, 24), (n_elem, 4, 3, 24), (n_elem, 4, 2, 24)
-        Membrane strain, curvature and transverse shear at the 2 x 2 Gauss points.
-    bd : ndarray, shape (n_elem, 4, 24)
-        Drilling residual theta_z - omega.
+    Bm, Bk : ndarray, shape (n_elem, n_g, 3, 24)
+        Membrane strain and curvature at the membrane points (weights ``w_mb``).
+    Bs : ndarray, shape (n_elem, 4, 2, 24)
+        MITC4 transverse shear at the 2 x 2 points (weights ``w_s``).
+    bd : ndarray, shape (n_elem, n_g, 24)
+        Drilling residual theta_z - omega at the membrane points.
     Nt : ndarray, shape (n_elem, 4, 5, 24)
-        Interpolation of (u, v, w, theta_x, theta_y).
-    w : ndarray, shape (n_elem, 4)
+        Bilinear interpolation of (u, v, w, theta_x, theta_y) at the 2 x 2 points.
+    w_mb, w_s : ndarray, shapes (n_elem, n_g), (n_elem, 4)
         Gauss weight times det J [m^2].
     """
+    if membrane not in ("allman", "bbar"):
+        raise InputError(f"shell_quad4: membrane must be 'allman' or 'bbar', not {membrane!r}")
+    if bending not in ("mitc4", "dkq"):
+        raise InputError(f"shell_quad4: bending must be 'mitc4' or 'dkq', not {bending!r}")
+    beta_mid = midside_rotations(xy, EDGES) if bending == "dkq" else None
     n_e = xy.shape[0]
     _, dN0 = shape(0.0, 0.0)
     _, det0, inv0 = _jacobian(xy, dN0)
@@ -83,26 +136,27 @@ def local_operators(xy: np.ndarray):
         "xi_m": _covariant_shear(xy, 0.0, -1.0, 0), "xi_p": _covariant_shear(xy, 0.0, 1.0, 0),
         "eta_m": _covariant_shear(xy, -1.0, 0.0, 1), "eta_p": _covariant_shear(xy, 1.0, 0.0, 1),
     }
-    Bm = np.zeros((n_e, 4, 3, 24))
-    Bk = np.zeros((n_e, 4, 3, 24))
-    Bs = np.zeros((n_e, 4, 2, 24))
-    bd = np.zeros((n_e, 4, 24))
-    Nt = np.zeros((n_e, 4, 5, 24))
-    w = np.zeros((n_e, 4))
-    for g, (xi, eta) in enumerate(GAUSS_2X2):
+    pts, wts = (GAUSS_3X3, W_3X3) if membrane == "allman" else (GAUSS_2X2, np.ones(4))
+    ng = len(pts)
+    Bm = np.zeros((n_e, ng, 3, 24))
+    Bk = np.zeros((n_e, ng, 3, 24))
+    bd = np.zeros((n_e, ng, 24))
+    w_mb = np.zeros((n_e, ng))
+    for g, (xi, eta) in enumerate(pts):
         N, dN = shape(xi, eta)
         _, det, inv = _jacobian(xy, dN)
         if np.any(det <= 0):
             raise InputError(f"shell_quad4: element row {int(np.argmax(det <= 0))} is not convex or is "
                              "numbered inconsistently (det J <= 0)")
-        w[:, g] = det
+        w_mb[:, g] = det * wts[g]
         dx = np.einsum("ekj,ja->eka", inv, dN)  # (n, 2, 4): d/dx, d/dy
+        sh = dx0 if membrane == "bbar" else dx
         for a in range(4):
             u, v, wz, tx, ty, tz = (6 * a + i for i in range(6))
             Bm[:, g, 0, u] = dx[:, 0, a]
             Bm[:, g, 1, v] = dx[:, 1, a]
-            Bm[:, g, 2, u] = dx0[:, 1, a]  # in-plane shear at the centre (B-bar)
-            Bm[:, g, 2, v] = dx0[:, 0, a]
+            Bm[:, g, 2, u] = sh[:, 1, a]
+            Bm[:, g, 2, v] = sh[:, 0, a]
             Bk[:, g, 0, ty] = dx[:, 0, a]
             Bk[:, g, 1, tx] = -dx[:, 1, a]
             Bk[:, g, 2, ty] = dx[:, 1, a]
@@ -110,16 +164,37 @@ def local_operators(xy: np.ndarray):
             bd[:, g, tz] = N[a]
             bd[:, g, v] = -0.5 * dx[:, 0, a]
             bd[:, g, u] = 0.5 * dx[:, 1, a]
-            for i, dof in enumerate((u, v, wz, tx, ty)):
-                Nt[:, g, i, dof] = N[a]
+        if bending == "dkq":
+            Bk[:, g] = curvature(inv, serendipity_corner_derivatives(xi, eta), midside(xi, eta)[1], beta_mid)
+        if membrane == "allman":
+            _, dM = midside(xi, eta)
+            dMx = np.einsum("ekj,jm->ekm", inv, dM)  # (n, 2, 4) d/dx, d/dy of mid-side functions
+            cux, cvx = _allman_rows(xy, dMx[:, 0])  # d/dx of u, v per theta_z
+            cuy, cvy = _allman_rows(xy, dMx[:, 1])
+            tzs = 6 * np.arange(4) + 5
+            Bm[:, g, 0, tzs] += cux
+            Bm[:, g, 1, tzs] += cvy
+            Bm[:, g, 2, tzs] += cuy + cvx
+            bd[:, g, tzs] -= 0.5 * (cvx - cuy)
+    Bs = np.zeros((n_e, 4, 2, 24))
+    Nt = np.zeros((n_e, 4, 5, 24))
+    w_s = np.zeros((n_e, 4))
+    for g, (xi, eta) in enumerate(GAUSS_2X2):
+        N, dN = shape(xi, eta)
+        _, det, inv = _jacobian(xy, dN)
+        w_s[:, g] = det
+        for a in range(4):
+            for i in range(5):
+                Nt[:, g, i, 6 * a + i] = N[a]
         cov = np.stack([0.5 * (1 - eta) * gam["xi_m"] + 0.5 * (1 + eta) * gam["xi_p"],
                         0.5 * (1 - xi) * gam["eta_m"] + 0.5 * (1 + xi) * gam["eta_p"]], axis=1)
         Bs[:, g] = np.einsum("ekj,ejd->ekd", inv, cov)  # [g_xz, g_yz] = J^-1 [g_xi, g_eta]
-    return Bm, Bk, Bs, bd, Nt, w
+    return Bm, Bk, (None if bending == "dkq" else Bs), bd, Nt, w_mb, w_s
 
 
 def shell_quad4(element_ids, nodes, coords, section: ShellSection, group, *, lumped: bool = False,
-                drilling: float = DEFAULT_DRILLING, material_axis=None, split: str = "entries") -> ElementBlock:
+                drilling: float = DEFAULT_DRILLING, material_axis=None, split: str = "entries",
+                membrane: str = "allman", bending: str = "mitc4") -> ElementBlock:
     """Four-node flat shell elements (MITC4), 6 DOF per node in basic coordinates.
 
     Parameters
@@ -157,16 +232,15 @@ def shell_quad4(element_ids, nodes, coords, section: ShellSection, group, *, lum
     if not np.isfinite(drilling) or drilling < 0:
         raise InputError(f"shell_quad4: drilling factor must be >= 0, got {drilling}")
     R, xy, h, phi = frames(x, ids, material_axis)
-    Bm, Bk, Bs, bd, Nt, w = local_operators(xy)
+    Bm, Bk, Bs, bd, Nt, w_mb, w_s = local_operators(xy, membrane, bending)
     G = dof_transformation(R, h)  # local projected DOFs = G @ basic DOFs
-    Bm = to_material(np.matmul(Bm, G[:, None]), phi)
-    Bk = to_material(np.matmul(Bk, G[:, None]), phi)
-    Bs = to_material(np.matmul(Bs, G[:, None]), phi)
-    bd = np.matmul(bd, G)
-    k = stiffness_pieces(section, Bm, Bk, w, Bs, w, bd, w, drilling, split)
+    Bm = to_material(to_basic(Bm, G), phi)
+    Bk = to_material(to_basic(Bk, G), phi)
+    Bs = None if Bs is None else to_material(to_basic(Bs, G), phi)
+    bd = to_basic(bd, G)
+    k = stiffness_pieces(section, Bm, Bk, w_mb, Bs, w_s, bd, w_mb, drilling, split)
     if lumped:
-        m = lumped_mass_pieces(section, R, w.sum(axis=1), 4)
+        m = lumped_mass_pieces(section, R, w_s.sum(axis=1), 4)
     else:
-        Nt = np.matmul(Nt, G[:, None])
-        m = mass_pieces(section, Nt[:, :, 0], Nt[:, :, 1], Nt[:, :, 2], Nt[:, :, 3], Nt[:, :, 4], w)
+        m = mass_pieces(section, to_basic(Nt, G), w_s)
     return make_block("shell_quad4", ids, nd, k, m, group, section_properties(section, len(ids), drilling), 4)

@@ -16,7 +16,7 @@ from ..errors import InputError
 from .block import ElementBlock
 from .materials import ShellSection
 from .shell import (DEFAULT_DRILLING, check_inputs, dof_transformation, frames, lumped_mass_pieces,
-                    make_block, mass_pieces, section_properties, stiffness_pieces, to_material)
+                    make_block, mass_pieces, section_properties, stiffness_pieces, to_basic, to_material)
 
 MIDSIDE = np.array([[0.5, 0.0], [0.5, 0.5], [0.0, 0.5]])
 DN = np.array([[-1.0, 1.0, 0.0], [-1.0, 0.0, 1.0]])  # d N / d(r, s)
@@ -38,7 +38,18 @@ def _covariant(J: np.ndarray, r: float, s: float, direction: int) -> np.ndarray:
     return row
 
 
-def local_operators(xy: np.ndarray):
+EDGES = ((0, 1), (1, 2), (2, 0))
+
+
+def quadratic_derivatives(r: float, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Natural derivatives of the 6-node triangle's corner (2, 3) and mid-side (2, 3) functions."""
+    L1 = 1 - r - s
+    dc = np.array([[-(4 * L1 - 1), 4 * r - 1, 0.0], [-(4 * L1 - 1), 0.0, 4 * s - 1]])
+    dm = np.array([[4 * (1 - 2 * r - s), 4 * s, -4 * s], [-4 * r, 4 * r, 4 * (1 - r - 2 * s)]])
+    return dc, dm
+
+
+def local_operators(xy: np.ndarray, bending: str = "mitc3"):
     """Strain operators of flat triangles in the element frame (local DOFs).
 
     Parameters
@@ -47,8 +58,9 @@ def local_operators(xy: np.ndarray):
 
     Returns
     -------
-    Bm, Bk : ndarray, shape (n_elem, 1, 3, 18)
-        Constant membrane strain and curvature; weight ``w1`` (n_elem, 1) = area.
+    Bm, Bk : ndarray, shape (n_elem, 3, 3, 18)
+        Membrane strain (constant) and curvature (constant for MITC3, linear for DKT) at the
+        mid-side points.
     Bs : ndarray, shape (n_elem, 3, 2, 18)
         MITC3 transverse shear at the mid-side points; weights ``w3`` (n_elem, 3) = area / 3.
     bd : ndarray, shape (n_elem, 3, 18)
@@ -57,6 +69,8 @@ def local_operators(xy: np.ndarray):
         Interpolation of (u, v, w, theta_x, theta_y) at the mid-side points.
     w1, w3 : ndarray
     """
+    if bending not in ("mitc3", "dkt"):
+        raise InputError(f"shell_tria3: bending must be 'mitc3' or 'dkt', not {bending!r}")
     n_e = xy.shape[0]
     J = np.einsum("ka,eaj->ekj", DN, xy)
     det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
@@ -78,6 +92,15 @@ def local_operators(xy: np.ndarray):
         Bk[:, 0, 1, tx] = -dx[:, 1, a]
         Bk[:, 0, 2, ty] = dx[:, 1, a]
         Bk[:, 0, 2, tx] = -dx[:, 0, a]
+    Bm = np.repeat(Bm, 3, axis=1)
+    Bk = np.repeat(Bk, 3, axis=1)
+    if bending == "dkt":
+        from .shell_kirchhoff import curvature, midside_rotations
+
+        beta_mid = midside_rotations(xy, EDGES)
+        for g, (r, s) in enumerate(MIDSIDE):
+            dc, dm = quadratic_derivatives(r, s)
+            Bk[:, g] = curvature(inv, dc, dm, beta_mid)
     # MITC3 tying: g_r at (1/2, 0), g_s at (0, 1/2), both at (1/2, 1/2)
     gr1 = _covariant(J, 0.5, 0.0, 0)
     gs2 = _covariant(J, 0.0, 0.5, 1)
@@ -99,11 +122,13 @@ def local_operators(xy: np.ndarray):
             for i in range(5):
                 Nt[:, g, i, 6 * a + i] = N[a]
     area = 0.5 * det
-    return Bm, Bk, Bs, bd, Nt, area[:, None], np.repeat(area[:, None] / 3, 3, axis=1)
+    w3 = np.repeat(area[:, None] / 3, 3, axis=1)
+    return Bm, Bk, (None if bending == "dkt" else Bs), bd, Nt, area[:, None], w3
 
 
 def shell_tria3(element_ids, nodes, coords, section: ShellSection, group, *, lumped: bool = False,
-                drilling: float = DEFAULT_DRILLING, material_axis=None, split: str = "entries") -> ElementBlock:
+                drilling: float = DEFAULT_DRILLING, material_axis=None, split: str = "entries",
+                bending: str = "mitc3") -> ElementBlock:
     """Three-node flat shell elements (MITC3), 6 DOF per node in basic coordinates.
 
     Parameters
@@ -115,6 +140,8 @@ def shell_tria3(element_ids, nodes, coords, section: ShellSection, group, *, lum
         Node coordinates [m].
     section, group, lumped, drilling, material_axis, split
         As :func:`recalage.fe.shell_quad4.shell_quad4`.
+    bending : {"mitc3", "dkt"}
+        MITC3 (Reissner-Mindlin, uses S) or DKT (discrete Kirchhoff, thin only, S unused).
 
     Returns
     -------
@@ -125,16 +152,15 @@ def shell_tria3(element_ids, nodes, coords, section: ShellSection, group, *, lum
     if not np.isfinite(drilling) or drilling < 0:
         raise InputError(f"shell_tria3: drilling factor must be >= 0, got {drilling}")
     R, xy, h, phi = frames(x, ids, material_axis)
-    Bm, Bk, Bs, bd, Nt, w1, w3 = local_operators(xy)
+    Bm, Bk, Bs, bd, Nt, w1, w3 = local_operators(xy, bending)
     G = dof_transformation(R, h)
-    Bm = to_material(np.matmul(Bm, G[:, None]), phi)
-    Bk = to_material(np.matmul(Bk, G[:, None]), phi)
-    Bs = to_material(np.matmul(Bs, G[:, None]), phi)
-    bd = np.matmul(bd, G)
-    k = stiffness_pieces(section, Bm, Bk, w1, Bs, w3, bd, w3, drilling, split)
+    Bm = to_material(to_basic(Bm, G), phi)
+    Bk = to_material(to_basic(Bk, G), phi)
+    Bs = None if Bs is None else to_material(to_basic(Bs, G), phi)
+    bd = to_basic(bd, G)
+    k = stiffness_pieces(section, Bm, Bk, w3, Bs, w3, bd, w3, drilling, split)
     if lumped:
         m = lumped_mass_pieces(section, R, w1[:, 0], 3)
     else:
-        Nt = np.matmul(Nt, G[:, None])
-        m = mass_pieces(section, Nt[:, :, 0], Nt[:, :, 1], Nt[:, :, 2], Nt[:, :, 3], Nt[:, :, 4], w3)
+        m = mass_pieces(section, to_basic(Nt, G), w3)
     return make_block("shell_tria3", ids, nd, k, m, group, section_properties(section, len(ids), drilling), 3)

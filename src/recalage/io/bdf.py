@@ -105,13 +105,10 @@ def load_deck(path: str | os.PathLike, *, xref: bool = True):
         from ..errors import MissingDependencyError
 
         raise MissingDependencyError("pyNastran", "reading Nastran decks") from exc
-    quiet = logging.getLogger("recalage.pyNastran")
-    quiet.setLevel(logging.CRITICAL)
     bdf = BDF(debug=None, log=None)
-    bdf.log.level = "error" if hasattr(bdf.log, "level") else None
     try:
         with contextlib.redirect_stdout(_io.StringIO()), contextlib.redirect_stderr(_io.StringIO()):
-            bdf.read_bdf(str(p), xref=xref, punch=_is_punch(p), validate=True)
+            bdf.read_bdf(str(p), xref=xref, punch=None, validate=True)  # None: guess the deck sections
     except InputError:
         raise
     except Exception as exc:  # pyNastran raises many types for a malformed deck
@@ -120,21 +117,6 @@ def load_deck(path: str | os.PathLike, *, xref: bool = True):
         raise InputError(f"pyNastran could not read the deck ({type(exc).__name__}): {first[:300]}",
                          source=str(p)) from None
     return bdf
-
-
-def _is_punch(p: Path) -> bool:
-    """True when the file has no BEGIN BULK (a bulk-data-only file such as an INCLUDE or a patch)."""
-    try:
-        with open(p, "r", errors="replace") as f:
-            for line in f:
-                u = line.upper().lstrip()
-                if u.startswith("BEGIN") and "BULK" in u:
-                    return False
-                if u.startswith("CEND") or u.startswith("SOL "):
-                    return False
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc}", source=str(p)) from None
-    return True
 
 
 def _param(bdf, name, default):

@@ -246,7 +246,13 @@ class ModelBuilder:
         else:
             specs = list(parameters)
         params, terms = [], []
-        for j, sp_ in enumerate(specs):
+        for sp_ in specs:
+            j = len(params)  # index of this spec's (first) parameter
+            if hasattr(sp_, "make_terms"):  # multi-parameter specs (e.g. shell_parameters.OrthotropicParameterSpec)
+                p_new, t_new = sp_.make_terms(subs, k_pieces, m_pieces, j, getattr(self, "_props", None))
+                params.extend(p_new)
+                terms.extend(t_new)
+                continue
             if sp_.substructure not in subs:
                 import difflib
 

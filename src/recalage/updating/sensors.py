@@ -130,10 +130,12 @@ class SensorReport:
         return [s for a in self.actions for s in a.sensors]
 
 
-def _z_of(result: CREResult, label: str, **kw) -> float:
+def _z_of(result: CREResult, label: str, **kw) -> tuple[float, float]:
+    """(over-modes z, largest of z / threshold over the two tests): below 1 means not an outlier."""
     sc = score_sensors(result, **kw)
     i = list(sc.labels).index(label)
-    return float(max(sc.z[i] / kw.get("z_threshold", 6.0), sc.z_mode[i].max() / kw.get("z_threshold_mode", 10.0)))
+    rel = max(sc.z[i] / kw.get("z_threshold", 6.0), sc.z_mode[i].max() / kw.get("z_threshold_mode", 10.0))
+    return float(sc.z[i]), float(rel)
 
 
 def fit_factor(problem: CREProblem, data: ModalData, label: str) -> float:
@@ -195,8 +197,8 @@ def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_
                 trial = data.swap_sensors(a, b)
                 tp = cur.with_data(trial)
                 tr = tp.evaluate(n_model_modes=0)
-                za, zb = _z_of(tr, a, **kw), _z_of(tr, b, **kw)
-                if za < 1 and zb < 1:
+                (za, ra), (zb, rb) = _z_of(tr, a, **kw), _z_of(tr, b, **kw)
+                if ra < 1 and rb < 1:
                     actions.append(SensorAction((a, b), "swap", "corrected", float("nan"),
                                                 float(scores.z[list(scores.labels).index(a)]), max(za, zb)))
                     data, cur, res = trial, tp, tr
@@ -212,10 +214,10 @@ def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_
                     trial = data.scale_sensors([s], [fac])
                     tp = cur.with_data(trial)
                     tr = tp.evaluate(n_model_modes=0)
-                    za = _z_of(tr, s, **kw)
-                    if za < 1:
+                    za, ra = _z_of(tr, s, **kw)
+                    if ra < 1:
                         diag = "sign" if abs(fac + 1) < sign_tolerance else "gain"
-                        actions.append(SensorAction((s,), diag, "corrected", fac, zb, za * z_threshold))
+                        actions.append(SensorAction((s,), diag, "corrected", fac, zb, za))
                         data, cur, res = trial, tp, tr
                         done = True
             if not done:

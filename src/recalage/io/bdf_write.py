@@ -1,0 +1,226 @@
+"""Write updated parameters back as Nastran cards.
+
+A stiffness factor ``f_K`` on a substructure multiplies the moduli of its materials (E and G of a
+MAT1; E1, E2, G12, G1Z, G2Z of a MAT8) or its spring rates (PELAS, CELAS2, PBUSH); a mass factor
+``f_M`` multiplies the densities and non-structural masses (and CONM2 masses and inertias). Every
+parameter kind works, as long as it scales all the stiffness (or mass) pieces of a substructure by
+the same factor; a parameter acting on some pieces only (bending alone, say) has no card equivalent
+and raises InputError.
+
+When a material is shared with elements outside the updated substructure, or a property is split
+between substructures, new MAT / property ids are created (above the deck's largest) and the
+element cards that change are written too.
+
+:func:`write_bdf_patch` writes only the changed cards (replace the cards with the same ids in the
+deck, then add the new ones); :func:`write_bdf_updated` writes a complete deck that runs as is.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .atomic import atomic_open, atomic_path
+from .bdf import BdfResult, load_deck
+
+MAT_STIFF = {"MAT1": ("e", "g"), "MAT8": ("e11", "e22", "g12", "g1z", "g2z")}
+
+
+def substructure_factors(result: BdfResult, values=None, rtol: float = 1e-9) -> dict[str, tuple[float, float]]:
+    """Stiffness and mass factor of every substructure at parameter values.
+
+    Parameters
+    ----------
+    result : BdfResult
+    values : array_like or mapping, optional
+        Parameter values (default: the model's current values).
+
+    Returns
+    -------
+    dict of str to (f_K, f_M)
+        Relative to the deck's values; substructures at (1, 1) are included.
+    """
+    model = result.model
+    th = model.theta(values)
+    out = {}
+    for i, s in enumerate(model.substructures):
+        fs = []
+        for pieces, theta, what in ((model.k_pieces, th.k, "stiffness"), (model.m_pieces, th.m, "mass")):
+            t = np.array([theta[q] for q, p in enumerate(pieces) if p.substructure == i])
+            if t.size == 0:
+                fs.append(1.0)
+                continue
+            if np.ptp(t) > rtol * np.abs(t).max():
+                names = [p.name for p in pieces if p.substructure == i]
+                raise InputError(f"substructure '{s}': the parameters scale its {what} pieces differently "
+                                 f"({dict(zip(names, np.round(t, 6)))}); no Nastran card expresses that")
+            if not np.isfinite(t[0]) or t[0] <= 0:
+                raise InputError(f"substructure '{s}': {what} factor {t[0]} is not positive")
+            fs.append(float(t[0]))
+        out[s] = (fs[0], fs[1])
+    return out
+
+
+def _mids(prop) -> list[int]:
+    if prop.type == "PSHELL":
+        return sorted({m for m in (prop.mid1, prop.mid2, prop.mid3, prop.mid4) if m})
+    if prop.type == "PCOMP":
+        return sorted(set(prop.mids))
+    return [prop.mid] if getattr(prop, "mid", None) else []
+
+
+def _set_mids(prop, mapping: dict) -> None:
+    if prop.type == "PSHELL":
+        for a in ("mid1", "mid2", "mid3", "mid4"):
+            v = getattr(prop, a)
+            if v in mapping:
+                setattr(prop, a, mapping[v])
+    elif prop.type == "PCOMP":
+        prop.mids = [mapping.get(m, m) for m in prop.mids]
+    elif getattr(prop, "mid", None) in mapping:
+        prop.mid = mapping[prop.mid]
+
+
+def _scale_material(mat, fk: float, fm: float) -> None:
+    if mat.type not in MAT_STIFF:
+        raise InputError(f"material {mat.mid} is a {mat.type}; only MAT1 and MAT8 can be updated")
+    for a in MAT_STIFF[mat.type]:
+        v = getattr(mat, a)
+        if v is not None:
+            setattr(mat, a, v * fk)
+    if mat.rho:
+        mat.rho = mat.rho * fm
+
+
+def _scale_nsm(card, fm: float) -> None:
+    nsm = getattr(card, "nsm", None)
+    if nsm is None:
+        return
+    card.nsm = [x * fm for x in nsm] if isinstance(nsm, list) else nsm * fm
+
+
+def _updated_deck(result: BdfResult, values):
+    factors = substructure_factors(result, values)
+    bdf = load_deck(result.source, xref=False)
+    changed: dict[tuple, object] = {}
+    next_pid = max(list(bdf.properties) + [0]) + 1
+    next_mid = max(list(bdf.materials) + [0]) + 1
+    # every (property -> substructures) and (material -> properties) use
+    elems = {**bdf.elements, **bdf.masses}
+    sub_of = {int(e): s for s, ids in result.elements.items() for e in ids}
+    prop_elems: dict[int, list[int]] = {}
+    for eid, e in bdf.elements.items():
+        pid = getattr(e, "pid", None)
+        if isinstance(pid, (int, np.integer)) and pid in bdf.properties:
+            prop_elems.setdefault(int(pid), []).append(int(eid))
+    mat_props: dict[int, set] = {}
+    for pid, p in bdf.properties.items():
+        for m in _mids(p):
+            mat_props.setdefault(m, set()).add(pid)
+    conrod_mats = {}
+    for eid, e in bdf.elements.items():
+        if e.type == "CONROD":
+            conrod_mats.setdefault(e.mid, set()).add(eid)
+    for s, (fk, fm) in factors.items():
+        if fk == 1.0 and fm == 1.0:
+            continue
+        mine = [eid for eid, lab in sub_of.items() if lab == s]
+        for pid in sorted({int(elems[e].pid) for e in mine if isinstance(getattr(elems[e], "pid", None),
+                                                                              (int, np.integer)) and elems[e].pid in bdf.properties}):
+            prop = bdf.properties[pid]
+            users = prop_elems.get(pid, [])
+            if any(sub_of.get(e) != s for e in users):  # split property: clone it for this substructure
+                prop = copy.deepcopy(prop)
+                prop.pid = next_pid
+                bdf.properties[next_pid] = prop
+                next_pid += 1
+                for e in users:
+                    if sub_of.get(e) == s:
+                        bdf.elements[e].pid = prop.pid
+                        changed[("E", e)] = bdf.elements[e]
+            if prop.type in ("PELAS",):
+                prop.k = prop.k * fk
+            elif prop.type == "PBUSH":
+                prop.Ki = [None if k is None else k * fk for k in prop.Ki]
+            else:
+                mapping = {}
+                for mid in _mids(prop):
+                    mat = bdf.materials.get(mid)
+                    if mat is None:
+                        raise InputError(f"{prop.type} {prop.pid}: material {mid} is not defined",
+                                         source=str(result.source))
+                    exclusive = mat_props.get(mid, set()) <= {prop.pid} and mid not in conrod_mats
+                    if not exclusive:
+                        mat = copy.deepcopy(mat)
+                        mat.mid = next_mid
+                        bdf.materials[next_mid] = mat
+                        mapping[mid] = next_mid
+                        next_mid += 1
+                    _scale_material(mat, fk, fm)
+                    changed[("M", mat.mid)] = mat
+                _set_mids(prop, mapping)
+                _scale_nsm(prop, fm)
+            changed[("P", prop.pid)] = prop
+        for eid in mine:
+            e = elems[eid]
+            if e.type == "CONM2":
+                e.mass *= fm
+                e.I = [x * fm for x in e.I]
+                changed[("E", eid)] = e
+            elif e.type == "CELAS2":
+                e.k *= fk
+                changed[("E", eid)] = e
+            elif e.type == "CONROD":
+                mat = copy.deepcopy(bdf.materials[e.mid])
+                mat.mid = next_mid
+                bdf.materials[next_mid] = mat
+                next_mid += 1
+                _scale_material(mat, fk, fm)
+                e.mid = mat.mid
+                _scale_nsm(e, fm)
+                changed[("M", mat.mid)] = mat
+                changed[("E", eid)] = e
+    return bdf, factors, changed
+
+
+def write_bdf_patch(path: str | os.PathLike, result: BdfResult, values=None) -> Path:
+    """Write the updated material, property and element cards of a model (atomically).
+
+    Parameters
+    ----------
+    path : path-like
+        Output file (e.g. ``updated_properties.bdf``).
+    result : BdfResult
+        As returned by :func:`recalage.io.bdf.read_bdf`.
+    values : array_like or mapping, optional
+        Parameter values (default: the model's current ones).
+
+    Returns
+    -------
+    Path
+        The file written. Its header lists the factors applied per substructure.
+    """
+    bdf, factors, changed = _updated_deck(result, values)
+    order = {"M": 0, "P": 1, "E": 2}
+    with atomic_open(path, "w") as f:
+        f.write(f"$ recalage: updated cards for {result.source.name}\n")
+        f.write("$ Replace the cards with the same ids in the deck (new ids are above the deck's largest)\n")
+        for s, (fk, fm) in factors.items():
+            if (fk, fm) != (1.0, 1.0):
+                f.write(f"$   substructure {s}: stiffness x {fk:.10g}, mass x {fm:.10g}\n")
+        for (kind, _), card in sorted(changed.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])):
+            card.comment = ""
+            f.write(card.write_card(size=16))
+    return Path(path)
+
+
+def write_bdf_updated(path: str | os.PathLike, result: BdfResult, values=None) -> Path:
+    """Write the whole deck (INCLUDEs merged) with the updated cards; runs in Nastran as is."""
+    bdf, _, _ = _updated_deck(result, values)
+    with atomic_path(path) as tmp:
+        bdf.write_bdf(str(tmp), size=16, close=True)
+    return Path(path)

@@ -1,0 +1,310 @@
+"""Matrices and measured data from files: Matrix Market, .npz, MATLAB .mat, .npy, CSV.
+
+- :func:`read_matrix`: one sparse matrix from ``.mtx`` (:func:`scipy.io.mmread`), ``.npz``
+  (:func:`scipy.sparse.save_npz` files, or arrays: a dense ``K``/first array, or COO ``row``,
+  ``col``, ``data``, ``shape``), ``.mat`` (:func:`scipy.io.loadmat`; ``name`` selects the
+  variable) or ``.npy`` (dense).
+- :func:`read_array`: a dense array from ``.npy``, ``.npz``, ``.mat`` or a CSV/whitespace text file
+  (one header line allowed, ``#`` comments), with errors naming the file and line.
+- :func:`load_matrix_model`: a :class:`~recalage.model.Model` from K (and M) pieces given by path.
+- :func:`sensors_from_dofs`: sensors on model DOFs given by 1-based indices (as in MATLAB files)
+  or by (node, component) labels.
+- :func:`read_modal_arrays`: measured frequencies [Hz] and shapes (sensors x modes) as ModalData.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from ..fe.dofs import COMPONENT_NAMES
+from ..measurement import ModalData, Sensors
+from ..model.from_matrices import model_from_matrices
+
+MATRIX_SUFFIXES = (".mtx", ".npz", ".mat", ".npy")
+
+
+def _spec(path) -> tuple[Path, str | None]:
+    """``"file.mat:K1"`` or ``("file.mat", "K1")`` -> (path, variable name)."""
+    if isinstance(path, (tuple, list)):
+        return Path(path[0]), (None if len(path) < 2 else str(path[1]))
+    s = str(path)
+    if ":" in s and not Path(s).is_file():
+        head, tail = s.rsplit(":", 1)
+        if Path(head).suffix.lower() in (".mat", ".npz") and tail and "/" not in tail and "\\" not in tail:
+            return Path(head), tail
+    return Path(s), None
+
+
+def _loadmat(p: Path) -> dict:
+    import scipy.io
+
+    try:
+        d = scipy.io.loadmat(str(p))
+    except NotImplementedError:
+        raise InputError("MATLAB v7.3 (HDF5) files are not supported; save with -v7", source=str(p)) from None
+    except Exception as exc:
+        raise InputError(f"cannot read the MATLAB file: {exc}", source=str(p)) from None
+    return {k: v for k, v in d.items() if not k.startswith("__")}
+
+
+def _pick(d: Mapping, name: str | None, p: Path, what: str):
+    if name is not None:
+        if name not in d:
+            import difflib
+
+            near = difflib.get_close_matches(name, list(d), n=3, cutoff=0.4)
+            raise InputError(f"no variable '{name}' in the file" + (f"; did you mean {near}?" if near else "")
+                             + f" (it has {sorted(d)})", source=str(p))
+        return d[name]
+    if len(d) != 1:
+        raise InputError(f"the file holds {sorted(d)}; name the {what} variable ('file:NAME')", source=str(p))
+    return next(iter(d.values()))
+
+
+def read_matrix(path, name: str | None = None) -> sp.csr_matrix:
+    """A sparse matrix from a file (see the module docstring); ``path`` may be ``"file.mat:NAME"``."""
+    p, var = _spec(path)
+    name = name or var
+    if not p.is_file():
+        raise InputError("file does not exist", source=str(p))
+    suf = p.suffix.lower()
+    try:
+        if suf == ".mtx":
+            import scipy.io
+
+            a = scipy.io.mmread(str(p))
+        elif suf == ".npz":
+            try:
+                a = sp.load_npz(str(p)) if name is None else None
+            except (ValueError, KeyError, OSError):
+                a = None
+            if a is None:
+                with np.load(str(p), allow_pickle=False) as z:
+                    d = {k: z[k] for k in z.files}
+                if {"row", "col", "data", "shape"} <= set(d) and name is None:
+                    a = sp.coo_matrix((d["data"], (d["row"], d["col"])), shape=tuple(int(x) for x in d["shape"]))
+                else:
+                    a = _pick(d, name, p, "matrix")
+        elif suf == ".mat":
+            a = _pick(_loadmat(p), name, p, "matrix")
+        elif suf == ".npy":
+            a = np.load(str(p), allow_pickle=False)
+        else:
+            raise InputError(f"unknown matrix format '{suf}' (use {', '.join(MATRIX_SUFFIXES)})", source=str(p))
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(f"cannot read the matrix: {exc}", source=str(p)) from None
+    if not sp.issparse(a):
+        a = np.asarray(a)
+        if a.dtype.kind not in "fiu" or a.ndim != 2:
+            raise InputError(f"the matrix must be a real 2D array, got {a.dtype} {a.shape}", source=str(p))
+    m = sp.csr_matrix(a, dtype=float)
+    if m.shape[0] != m.shape[1]:
+        raise InputError(f"the matrix has shape {m.shape}, expected square", source=str(p))
+    if m.nnz and not np.all(np.isfinite(m.data)):
+        raise InputError("the matrix has a non-finite entry (NaN or inf)", source=str(p))
+    return m
+
+
+def read_text_table(path) -> tuple[list[str] | None, np.ndarray]:
+    """Numbers of a CSV / whitespace table: (header or None, array (rows, cols)).
+
+    Separators: comma, semicolon, tab or blanks. ``#`` starts a comment. A first line that is not
+    numeric is the header. Complex entries (``1+2j``) are accepted.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("file does not exist", source=str(p))
+    try:
+        text = p.read_text(errors="strict")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", source=str(p)) from None
+    header, rows, width, cplx = None, [], None, False
+    for i, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        for sep in (",", ";", "\t"):
+            line = line.replace(sep, " ")
+        toks = line.split()
+        try:
+            vals = []
+            for t in toks:
+                if "j" in t.lower():
+                    vals.append(complex(t.lower().replace("i", "j")))
+                    cplx = True
+                else:
+                    vals.append(float(t))
+        except ValueError:
+            if header is None and not rows:
+                header = toks
+                continue
+            raise InputError(f"not a number in '{raw.strip()[:60]}'", source=str(p), line=i) from None
+        if width is None:
+            width = len(vals)
+        elif len(vals) != width:
+            raise InputError(f"{len(vals)} values, expected {width} as on the first data line", source=str(p), line=i)
+        for v in vals:
+            if not np.isfinite(v):
+                raise InputError("a value is not finite (NaN or inf)", source=str(p), line=i)
+        rows.append(vals)
+    if not rows:
+        raise InputError("no data line", source=str(p))
+    return header, np.array(rows, dtype=complex if cplx else float)
+
+
+def read_array(path, name: str | None = None) -> np.ndarray:
+    """A dense array from ``.npy``, ``.npz``, ``.mat`` (``"file:NAME"``) or a text/CSV table."""
+    p, var = _spec(path)
+    name = name or var
+    if not p.is_file():
+        raise InputError("file does not exist", source=str(p))
+    suf = p.suffix.lower()
+    try:
+        if suf == ".npy":
+            return np.load(str(p), allow_pickle=False)
+        if suf == ".npz":
+            with np.load(str(p), allow_pickle=False) as z:
+                return np.asarray(_pick({k: z[k] for k in z.files}, name, p, "array"))
+        if suf == ".mat":
+            a = _pick(_loadmat(p), name, p, "array")
+            return a.toarray() if sp.issparse(a) else np.asarray(a)
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(f"cannot read the array: {exc}", source=str(p)) from None
+    return read_text_table(p)[1]
+
+
+def read_dof_labels(path_or_array, n: int | None = None, source: str | None = None) -> np.ndarray:
+    """DOF labels (n, 2) = (node, component 0..5) from an array or file.
+
+    Components in the file are Nastran's 1..6 (or names T1..R3 in a text table's second column).
+    """
+    src = source
+    if isinstance(path_or_array, (str, os.PathLike, tuple)):
+        p, var = _spec(path_or_array)
+        src = str(p)
+        if p.suffix.lower() in (".csv", ".txt", ".dat", "") and p.is_file():
+            rows = []
+            for i, raw in enumerate(p.read_text(errors="replace").splitlines(), 1):
+                line = raw.split("#", 1)[0].replace(",", " ").replace(";", " ").split()
+                if not line:
+                    continue
+                try:
+                    node = int(line[0])
+                    c = line[1].upper()
+                    comp = COMPONENT_NAMES.index(c) + 1 if c in COMPONENT_NAMES else int(c)
+                except (ValueError, IndexError):
+                    if not rows:
+                        continue  # header
+                    raise InputError(f"expected 'node, component', got '{raw.strip()[:60]}'", source=src,
+                                     line=i) from None
+                rows.append((node, comp))
+            arr = np.array(rows, dtype=np.int64).reshape(-1, 2)
+        else:
+            arr = np.asarray(read_array(path_or_array))
+    else:
+        arr = np.asarray(path_or_array)
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.dtype.kind not in "iuf":
+        raise InputError(f"DOF labels must be (node, component) pairs, got shape {arr.shape}", source=src)
+    if arr.dtype.kind == "f" and np.any(arr != np.round(arr)):
+        raise InputError("DOF labels must be integers", source=src)
+    arr = arr.astype(np.int64)
+    if np.any((arr[:, 1] < 1) | (arr[:, 1] > 6)):
+        raise InputError("DOF label components must be 1..6 (T1..R3)", source=src)
+    if n is not None and arr.shape[0] != n:
+        raise InputError(f"{arr.shape[0]} DOF labels for {n} DOFs", source=src)
+    return np.column_stack([arr[:, 0], arr[:, 1] - 1])
+
+
+def load_matrix_model(k: Mapping[str, object], m=None, *, dof_labels=None, k0=None, m0=None,
+                      parameters="factors", name: str = "") -> "object":
+    """A Model from matrix files: ``k = {substructure: path}``, ``m`` a path or such a mapping.
+
+    Paths may name a variable: ``"pieces.mat:K3"``. ``dof_labels``: array or file (node,
+    component 1..6).
+    """
+    kp = {s: read_matrix(v) for s, v in k.items()}
+    mp = None if m is None else ({s: read_matrix(v) for s, v in m.items()} if isinstance(m, Mapping)
+                                 else read_matrix(m))
+    n = next(iter(kp.values())).shape[0]
+    lab = None if dof_labels is None else read_dof_labels(dof_labels, n)
+    return model_from_matrices(kp, mp, dof_labels=lab, k0=None if k0 is None else read_matrix(k0),
+                               m0=None if m0 is None else read_matrix(m0), parameters=parameters, name=name)
+
+
+def sensors_from_dofs(model, dofs, *, one_based: bool = True, labels=None, source: str | None = None) -> Sensors:
+    """Sensors on model DOFs.
+
+    Parameters
+    ----------
+    model : Model
+    dofs : array_like of int, shape (m,), or shape (m, 2)
+        Free-DOF indices (1-based by default, as MATLAB writes them), or (node, component 1..6) pairs.
+    labels : sequence of str, optional
+
+    Returns
+    -------
+    Sensors
+        Directions are unit vectors along the DOF's component axis.
+    """
+    d = np.asarray(dofs)
+    free = model.dofmap.free_labels()
+    if d.ndim == 1 or (d.ndim == 2 and d.shape[1] == 1):
+        idx = d.reshape(-1)
+        if idx.dtype.kind == "f" and np.any(idx != np.round(idx)):
+            raise InputError("measured-DOF indices must be integers", source=source)
+        idx = idx.astype(np.int64) - (1 if one_based else 0)
+        bad = (idx < 0) | (idx >= model.n_dof)
+        if np.any(bad):
+            k = int(idx[np.argmax(bad)]) + (1 if one_based else 0)
+            raise InputError(f"measured DOF {k} is outside 1..{model.n_dof}" if one_based else
+                             f"measured DOF {k} is outside 0..{model.n_dof - 1}", source=source)
+        nodes, comps = free[idx, 0], free[idx, 1]
+    elif d.ndim == 2 and d.shape[1] == 2:
+        nodes, comps = d[:, 0].astype(np.int64), d[:, 1].astype(np.int64) - 1
+        model.dofmap.raw_index(nodes, np.clip(comps, 0, 5))  # raises for an unknown node or DOF
+        if np.any((comps < 0) | (comps > 5)):
+            raise InputError("sensor components must be 1..6", source=source)
+    else:
+        raise InputError(f"measured DOFs must be indices (m,) or (node, component) pairs (m, 2); got {d.shape}",
+                         source=source)
+    dirs = np.zeros((len(nodes), 3))
+    dirs[np.arange(len(nodes)), comps % 3] = 1.0
+    lab = [f"{int(n)}:{COMPONENT_NAMES[int(c)]}" for n, c in zip(nodes, comps)] if labels is None else list(labels)
+    pairs = list(zip(nodes.tolist(), comps.tolist()))
+    if len(set(pairs)) != len(pairs):
+        dup = next(p for p in pairs if pairs.count(p) > 1)
+        raise InputError(f"duplicate channel: DOF (node {dup[0]}, {COMPONENT_NAMES[dup[1]]}) is measured twice",
+                         source=source)
+    return Sensors(np.array(lab), nodes, dirs, comps >= 3)
+
+
+def read_modal_arrays(frequencies, shapes, sensors: Sensors, *, weights=None, quantity: str = "displacement",
+                      mode_labels=None) -> ModalData:
+    """ModalData from frequencies [Hz] and shapes (m sensors x n modes), as arrays or files."""
+    src_f = str(frequencies) if isinstance(frequencies, (str, os.PathLike)) else None
+    src_s = str(shapes) if isinstance(shapes, (str, os.PathLike)) else None
+    f = read_array(frequencies) if src_f else np.asarray(frequencies)
+    s = read_array(shapes) if src_s else np.asarray(shapes)
+    f = np.asarray(f).reshape(-1)
+    if np.iscomplexobj(f):
+        raise InputError("frequencies must be real [Hz]", source=src_f)
+    if s.ndim == 1:
+        s = s.reshape(-1, 1)
+    if s.shape[0] != sensors.n and s.shape[1] == sensors.n and s.shape[0] == f.size:
+        s = s.T  # modes x sensors
+    if s.shape != (sensors.n, f.size):
+        raise InputError(f"shapes have shape {s.shape}; expected ({sensors.n} sensors, {f.size} modes)", source=src_s)
+    try:
+        return ModalData(f.astype(float), s, sensors, mode_labels=mode_labels, weights=weights, quantity=quantity)
+    except InputError as exc:
+        raise InputError(str(exc), source=src_s or src_f) from None

@@ -1,0 +1,225 @@
+"""Nastran decks: the shared MSC.Nastran deck against its printed results, cards, conventions."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from recalage.errors import InputError
+from recalage.fe import modes
+from recalage.io.bdf import read_bdf
+from recalage.io.bdf_sections import section
+
+from io_helpers import DATA, write_deck
+
+DECK = DATA / "nastran" / "beam_modes" / "beam_modes.dat"
+RESULTS = DATA / "nastran" / "beam_modes" / "nastran_results.txt"
+
+
+def printed_table():
+    """Mode number, cycles and generalised mass from the f06 table copied in nastran_results.txt."""
+    rows = []
+    for line in RESULTS.read_text().splitlines():
+        f = line.split()
+        if len(f) == 6 and f[0].isdigit():
+            rows.append([float(x) for x in f])
+    return np.array(rows)
+
+
+def printed_mode1():
+    rows = []
+    on = False
+    for line in RESULTS.read_text().splitlines():
+        if line.strip().startswith("grid"):
+            on = True
+            continue
+        f = line.split()
+        if on and len(f) == 5:
+            rows.append([float(x) for x in f])
+    return np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def deck():
+    return read_bdf(DECK)
+
+
+def test_shared_deck_frequencies_match_msc_nastran(deck):
+    table = printed_table()
+    assert table.shape == (10, 6)
+    f = modes(deck.model.stiffness(), deck.model.mass(), 10).frequencies_hz
+    rel = f / table[:, 3] - 1
+    # torsion (5) and axial (6) modes: the same lumped-mass rod theory -> round-off agreement
+    assert np.all(np.abs(rel[[4, 5]]) < 1e-5)
+    # bending: Timoshenko frames against Nastran's CBAR/CBEAM, 10 elements; differences grow with the mode
+    assert np.all(np.abs(rel) < 6e-3)
+    assert np.all(np.abs(rel[:2]) < 1e-3)
+
+
+def test_shared_deck_first_mode_shape_lies_in_the_double_mode_subspace(deck):
+    m = deck.model
+    md = modes(m.stiffness(), m.mass(), 2)
+    ref = printed_mode1()
+    nodal = deck.to_basic(m.dofmap.nodal(md.shapes))  # (n_nodes, 6, 2)
+    idx = m.dofmap.node_index(ref[:, 0].astype(int))
+    phi = nodal[idx][:, [1, 2, 4, 5], :].reshape(-1, 2)  # T2 T3 R2 R3
+    x = ref[:, 1:].reshape(-1)
+    coef, *_ = np.linalg.lstsq(phi, x, rcond=None)
+    fit = phi @ coef
+    mac = (fit @ x) ** 2 / ((fit @ fit) * (x @ x))
+    assert mac > 0.9999
+
+
+def test_shared_deck_mass_and_autospc_follow_nastran(deck):
+    m = deck.model
+    nodal_x = np.zeros((len(m.dofmap.node_ids), 6))
+    nodal_x[:, 0] = 1.0
+    u = np.zeros(m.n_dof)
+    lab = m.dofmap.free_labels()
+    u[lab[:, 1] == 0] = 1.0
+    # the clamped grid carries half an element; Nastran's weight includes it
+    total = u @ (m.mass() @ u)
+    clamped = 7.4851e-4 * np.pi * 1.0 / 2
+    assert total + clamped == pytest.approx(2.610514e-2, rel=1e-5)
+    # grid 12 is attached to nothing: no DOF at all (Nastran's AUTOSPC removed its six)
+    assert 12 in m.dofmap.node_ids and not np.any(lab[:, 0] == 12)
+    assert deck.conventions["lumped"] and deck.conventions["spc_id"] == 1
+    assert set(deck.model.substructures) == {"PBARL 1", "PBEAML 3", "CONM2"}
+
+
+def test_library_rod_section_matches_the_constants_nastran_printed():
+    text = RESULTS.read_text()
+    A, I, J = (float(re.search(rf"{k} = ([0-9]+\.[0-9]+)", text).group(1)) for k in ("A", "I1 = I2", "J"))
+    s = section("ROD", [1.0])
+    assert (s.A, s.I1, s.I2, s.J) == pytest.approx((A, I, I, J), rel=1e-4)
+
+
+def test_sections_bar_box_i_reduce_to_rectangles():
+    b, h = 0.02, 0.05
+    bar = section("BAR", [b, h])
+    assert bar.I1 == pytest.approx(b * h**3 / 12) and bar.I2 == pytest.approx(h * b**3 / 12)
+    # a box with walls reaching the centre is a solid bar; an I with web = flange width too
+    assert section("BOX", [b, h, h / 2 * 0.999999, b / 2 * 0.999999]).I1 == pytest.approx(bar.I1, rel=1e-5)
+    assert section("I", [h, b, b, b, 0.01, 0.01]).I1 == pytest.approx(bar.I1)
+    with pytest.raises(InputError, match="HAT"):
+        section("HAT", [1, 1, 1, 1])
+
+
+def _bar_lines(cd: int) -> list[str]:
+    lines = ["MAT1,1,2.1+11,,0.3,7800.", "PBAR,1,1,1.-4,1.-9,2.-9,3.-9",
+             "CORD2C,5,,0.,0.,0.,0.,0.,1.,+C", "+C,1.,0.,0.",
+             "CORD2S,6,,0.,0.,0.,0.,0.,1.,+S", "+S,1.,0.,0."]
+    a = np.deg2rad(30.0)
+    for i in range(11):
+        lines.append(f"GRID,{i + 1},,{0.1 * i * np.cos(a):.10f},{0.1 * i * np.sin(a):.10f},0.,{cd if i % 2 else 0}")
+    lines += [f"CBAR,{i + 1},1,{i + 1},{i + 2},0.,0.,1.,BGG" for i in range(10)]  # v in basic
+    return lines + ["SPC1,1,123456,1", "CONM2,100,11,,0.5"]
+
+
+@pytest.mark.parametrize("cd", [5, 6])
+def test_displacement_systems_do_not_change_the_frequencies(tmp_path, cd):
+    f0 = modes(*(lambda m: (m.stiffness(), m.mass()))(read_bdf(write_deck(tmp_path, _bar_lines(0), "a.bdf")).model),
+               6).frequencies_hz
+    r = read_bdf(write_deck(tmp_path, _bar_lines(cd), "b.bdf"))
+    f = modes(r.model.stiffness(), r.model.mass(), 6).frequencies_hz
+    np.testing.assert_allclose(f, f0, rtol=1e-9)
+    assert not np.allclose(r.node_frames[1], np.eye(3))
+
+
+def test_spc_in_a_cylindrical_system_fixes_the_radial_direction(tmp_path):
+    # a mass on a grid whose CD is cylindrical about z; radial fixed -> only tangential and z springs act
+    lines = ["CORD2C,5,,0.,0.,0.,0.,0.,1.,+C", "+C,1.,0.,0.", "GRID,1,,0.,0.,0.", "GRID,2,,0.70710678,0.70710678,0.,5",
+             "PBUSH,7,K,100.,400.,900.", "CBUSH,1,7,2,1,,,,0", "CONM2,2,2,,1.", "SPC1,1,123456,1", "SPC1,1,1456,2"]
+    r = read_bdf(write_deck(tmp_path, lines))
+    f = modes(r.model.stiffness(), r.model.mass(), 2).frequencies_hz
+    # tangential = (-1, 1)/sqrt2 in basic: k = (100 + 400)/2; axial z: 900
+    np.testing.assert_allclose(f, np.sqrt([250.0, 900.0]) / (2 * np.pi), rtol=1e-9)
+
+
+def test_spring_mass_cards_give_the_oscillator_frequency(tmp_path):
+    lines = ["GRID,1,,0.,0.,0.", "GRID,2,,1.,0.,0.", "GRID,3,,2.,0.,0.", "PELAS,4,1000.", "CELAS1,1,4,1,1,2,1",
+             "RBE2,5,2,123456,3", "CONM2,2,3,,2.5", "SPC1,1,123456,1", "SPC1,1,23456,2"]
+    r = read_bdf(write_deck(tmp_path, lines))
+    f = modes(r.model.stiffness(), r.model.mass(), 1).frequencies_hz
+    assert f[0] == pytest.approx(np.sqrt(1000 / 2.5) / (2 * np.pi), rel=1e-10)
+    assert "PELAS 4" in r.model.substructures
+
+
+def test_cbush_and_conm2_inertia_give_six_oscillators(tmp_path):
+    lines = ["GRID,1,,0.,0.,0.", "GRID,2,,0.,0.,0.", "PBUSH,7,K,1000.,2000.,3000.,10.,20.,30.",
+             "CBUSH,1,7,1,2,,,,0", "CONM2,2,2,,2.5,,,,+M", "+M,1.,0.,2.,0.,0.,3.", "SPC1,1,123456,1"]
+    r = read_bdf(write_deck(tmp_path, lines))
+    f = np.sort(modes(r.model.stiffness(), r.model.mass(), 6).frequencies_hz)
+    want = np.sort(np.sqrt(np.r_[np.array([1000, 2000, 3000]) / 2.5, [10 / 1, 20 / 2, 30 / 3]]) / (2 * np.pi))
+    np.testing.assert_allclose(f, want, rtol=1e-9)
+
+
+def test_crod_axial_bar_and_wtmass(tmp_path):
+    n = 20
+    lines = ["MAT1,1,2.1+11,,0.3,7800.", "PROD,2,1,1.-4,1.-8"]
+    lines += [f"GRID,{i + 1},,{i / n:.8f},0.,0." for i in range(n + 1)]
+    lines += [f"CROD,{i + 1},2,{i + 1},{i + 2}" for i in range(n)]
+    lines += ["SPC1,1,123456,1", "SPC1,1,23,2,THRU,21"]
+    r = read_bdf(write_deck(tmp_path, lines, "rod.bdf"))
+    f = modes(r.model.stiffness(), r.model.mass(), 2).frequencies_hz
+    c = np.sqrt(2.1e11 / 7800.0)
+    assert f[0] == pytest.approx(c / 4, rel=3e-3)  # axial fixed-free, lumped mass
+    assert not np.any(r.model.dofmap.free_labels()[:, 1] >= 4)  # bending rotations removed by AUTOSPC
+    r4 = read_bdf(write_deck(tmp_path, lines + ["PARAM,WTMASS,0.25"], "rod4.bdf"))
+    f4 = modes(r4.model.stiffness(), r4.model.mass(), 2).frequencies_hz
+    np.testing.assert_allclose(f4, 2 * f, rtol=1e-10)
+
+
+def _plate(nx=16, ny=2, extra=()):
+    L, W = 1.0, 0.1
+    lines = ["MAT1,1,2.1+11,,0.3,7800.", "PSHELL,1,1,0.01,1,,1"]
+    nid = lambda i, j: 1 + i + j * (nx + 1)  # noqa: E731
+    lines += [f"GRID,{nid(i, j)},,{i * L / nx:.8f},{j * W / ny:.8f},0." for j in range(ny + 1) for i in range(nx + 1)]
+    e = 1
+    for j in range(ny):
+        for i in range(nx):
+            lines.append(f"CQUAD4,{e},1,{nid(i, j)},{nid(i + 1, j)},{nid(i + 1, j + 1)},{nid(i, j + 1)}")
+            e += 1
+    lines.append("SPC1,1,123456," + ",".join(str(nid(0, j)) for j in range(ny + 1)))
+    return lines + list(extra)
+
+
+def test_pshell_strip_bends_like_a_cantilever(tmp_path):
+    pytest.importorskip("recalage.fe.shell_quad4")
+    r = read_bdf(write_deck(tmp_path, _plate(extra=["PARAM,COUPMASS,1"])))
+    f = modes(r.model.stiffness(), r.model.mass(), 1).frequencies_hz[0]
+    E, t, rho = 2.1e11, 0.01, 7800.0
+    fb = 1.875104**2 / (2 * np.pi) * np.sqrt(E * t**2 / 12 / rho)
+    # between the beam (free anticlastic curvature) and the plate (1 - nu^2) limits
+    assert fb * 0.999 < f < fb / np.sqrt(1 - 0.3**2)
+    assert r.model.substructures == ("PSHELL 1",)
+
+
+def test_unsupported_cards_are_named_with_their_counts(tmp_path):
+    lines = [f"GRID,{i},,{i}.,0.,0." for i in range(1, 9)]
+    lines += ["MAT1,1,2.1+11,,0.3,7800.", "PSHELL,1,1,0.01,1,,1", "CQUAD8,1,1,1,2,3,4,5,6,+A", "+A,7,8",
+              "RBE3,4,,1,123,1.,123,2,3", "RBE3,5,,2,123,1.,123,1,3", "MPC,3,1,1,1.,2,1,-1."]
+    with pytest.raises(InputError, match=r"CQUAD8 \(1\), MPC \(1\), RBE3 \(2\)"):
+        read_bdf(write_deck(tmp_path, lines))
+
+
+def test_element_sets_define_substructures(tmp_path):
+    lines = _bar_lines(0)
+    r = read_bdf(write_deck(tmp_path, lines), substructures={"root": [1, 2, 3], "tip": [100]})
+    assert set(r.model.substructures) == {"root", "PBAR 1", "tip"}
+    np.testing.assert_array_equal(np.sort(r.elements["root"]), [1, 2, 3])
+    with pytest.raises(InputError, match="element 999 does not exist"):
+        read_bdf(write_deck(tmp_path, lines), substructures={"x": [999]})
+    with pytest.raises(InputError, match="two substructures"):
+        read_bdf(write_deck(tmp_path, lines), substructures={"a": [1], "b": [1]})
+
+
+def test_missing_file_and_garbage_are_input_errors(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        read_bdf(tmp_path / "nope.bdf")
+    p = tmp_path / "bad.bdf"
+    p.write_text("BEGIN BULK\nGRID,1,,abc,0.,0.\nENDDATA\n")
+    with pytest.raises(InputError, match="bad.bdf"):
+        read_bdf(p)
