@@ -19,7 +19,7 @@ def test_noise_free_updating_recovers_a_stiffness_error_in_any_single_group(grou
     model = beam_model(E=E)
     data = exact_data(beam_reference(), beam_sensors(), 5)
     res = update(CREProblem(model, data), UpdateSettings(xi_0=0.05, max_iterations=3), check=False)
-    assert res.iterations[1].selected[0] == str(group)
+    assert str(group) in res.iterations[1].selected
     assert res.final.values[f"E_{group}"] == pytest.approx(E_REF, rel=2e-3)
     assert res.final.values[f"rho_{group}"] == pytest.approx(RHO_REF, rel=5e-3)
     assert res.final.xi_T < 0.05

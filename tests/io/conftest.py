@@ -1,4 +1,4 @@
-"""tests/io: small dense factorisations run single-threaded (BLAS threads only cost here)."""
+"""tests/io: small factorisations run single-threaded (BLAS and OpenMP threads only cost at these sizes)."""
 
 import pytest
 from threadpoolctl import threadpool_limits
@@ -6,5 +6,5 @@ from threadpoolctl import threadpool_limits
 
 @pytest.fixture(autouse=True, scope="module")
 def _single_thread_blas():
-    with threadpool_limits(limits=1, user_api="blas"):
+    with threadpool_limits(limits=1):
         yield

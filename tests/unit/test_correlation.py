@@ -217,3 +217,10 @@ def test_close_groups():
     assert [g.tolist() for g in groups] == [[0, 1], [3, 4, 5]]
     with pytest.raises(InputError, match="ascending"):
         close_groups([2.0, 1.0])
+
+
+def test_shape_orthogonal_to_the_span_has_zero_subspace_mac():
+    group = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    r = subspace_mac([0.0, 2.0, 0.0], group)
+    assert r.mac == 0.0
+    np.testing.assert_allclose(r.rotation.T @ r.rotation, np.eye(2))

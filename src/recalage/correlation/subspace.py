@@ -36,7 +36,8 @@ class SubspaceMatch:
     plain_mac : ndarray, shape (p,)
         MAC of the shape with each model mode of the group.
     coefficients : ndarray, shape (p,)
-        Unit-norm combination ``c`` of the group's modes that matches the shape best.
+        Unit-norm combination ``c`` of the group's modes that matches the shape best (the first
+        unit vector when the shape is orthogonal to the span, MAC 0).
     rotation : ndarray, shape (p, p)
         Unitary (real orthogonal for real data) matrix with first column ``coefficients``: the
         group rotated within its span is ``Phi_group @ rotation`` (at the sensors or on the full
@@ -94,18 +95,13 @@ def _complete_basis(c: np.ndarray) -> np.ndarray:
     For real ``c`` with p = 2 a proper rotation is returned (determinant +1).
     """
     p = c.shape[0]
-    e1 = np.zeros(p, dtype=c.dtype)
-    e1[0] = 1.0
-    # phase that makes c[0] real and non-negative keeps the reflector well defined
-    ph = c[0] / abs(c[0]) if abs(c[0]) > 0 else 1.0
-    v = c / ph - e1
-    nv = np.linalg.norm(v)
-    if nv < 1e-14:
-        Q = np.eye(p, dtype=c.dtype)
-    else:
-        v = v / nv
-        Q = np.eye(p, dtype=c.dtype) - 2.0 * np.outer(v, v.conj())  # Q e1 = c / ph
-    Q = Q * ph  # first column = c
+    a0 = abs(c[0])
+    ph = c[0] / a0 if a0 > 1e-150 else np.ones((), dtype=c.dtype)
+    x = c / ph                      # x[0] = |c[0]| >= 0, |x| = 1
+    v = x.copy()
+    v[0] += 1.0                     # reflector onto -e1: no cancellation, |v| >= 1
+    H = np.eye(p, dtype=c.dtype) - 2.0 * np.outer(v, v.conj()) / np.real(np.vdot(v, v))
+    Q = -H * ph                     # H e1 = -x, so Q e1 = c
     if p == 2 and not np.iscomplexobj(Q) and np.linalg.det(Q) < 0:
         Q[:, 1] = -Q[:, 1]
     return Q
@@ -144,6 +140,10 @@ def subspace_mac(shape, group_shapes, *, group=None, weight=None) -> SubspaceMat
     g = check_array("group", g, (p,), "iu")
     w = _weight(weight, a.shape[0])
     a = a[:, 0]
+    peak = np.abs(a).max()
+    if not peak > 0:
+        raise InputError("array 'shape' is zero at every channel; its MAC is undefined")
+    a = a / peak  # MAC and coefficients do not depend on the scale; round-off does
     # column scaling: MAC does not depend on it, conditioning does
     Bs = B / np.linalg.norm(B, axis=0)[None, :].clip(1e-300)
     WB = _apply(w, Bs)
@@ -155,12 +155,19 @@ def subspace_mac(shape, group_shapes, *, group=None, weight=None) -> SubspaceMat
     r = WB.conj().T @ a                        # B^H W a
     y = sla.solve(G, r, assume_a="her")
     aWa = float(np.real(np.vdot(a, _apply(w, a[:, None])[:, 0])))
+    if not aWa > 0:
+        raise InputError("array 'shape' has a zero weighted norm; its MAC is undefined")
     value = float(np.clip(np.real(np.vdot(r, y)) / aWa, 0.0, 1.0))
     # coefficients on the original (unscaled) columns, unit norm
     c = y / np.linalg.norm(B, axis=0)
     if not np.iscomplexobj(a) and not np.iscomplexobj(B):
         c = np.real(c)
-    c = c / np.linalg.norm(c)
+    nc = np.linalg.norm(c)
+    if not nc > 0:  # the shape is orthogonal to the span: MAC 0, any combination is as good
+        c = np.zeros(p, dtype=c.dtype)
+        c[0] = 1.0
+        nc = 1.0
+    c = c / nc
     # fix the sign/phase: largest coefficient real and positive
     k = int(np.argmax(np.abs(c)))
     c = c * (abs(c[k]) / c[k])

@@ -21,6 +21,7 @@ log = logging.getLogger(__name__)
 
 SOLVERS = ("auto", "pardiso", "superlu", "dense")
 DENSE_LIMIT = 1200
+SMALL_SPARSE = 5000  # below this, single-threaded SuperLU beats PARDISO's set-up and threads
 
 
 class Factorization(Protocol):
@@ -150,8 +151,8 @@ def factorize(a: sp.spmatrix, *, symmetric: bool = True, positive: bool = False,
     positive : bool
         ``a`` is symmetric positive definite.
     solver : {"auto", "pardiso", "superlu", "dense"}
-        "auto": dense LAPACK for a dense array or n <= 1200 (reduced models), else PARDISO when
-        installed, else SuperLU.
+        "auto": dense LAPACK for a dense array or a sparse matrix more than 20% full (reduced
+        models); SuperLU below 5000 unknowns; else PARDISO when installed, else SuperLU.
 
     Returns
     -------
@@ -161,7 +162,8 @@ def factorize(a: sp.spmatrix, *, symmetric: bool = True, positive: bool = False,
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver '{solver}', expected one of {SOLVERS}")
     if solver == "auto":
-        solver = "dense" if (not sp.issparse(a) or a.shape[0] <= DENSE_LIMIT) else default_solver()
+        dense = not sp.issparse(a) or (a.shape[0] <= DENSE_LIMIT and a.nnz > 0.2 * a.shape[0] ** 2)
+        solver = "dense" if dense else ("superlu" if a.shape[0] < SMALL_SPARSE else default_solver())
     if solver == "dense":
         return _Dense(a, positive and symmetric)
     if solver == "pardiso":

@@ -192,7 +192,7 @@ class ShellSection:
     def __post_init__(self):
         label = f"section '{self.name}'" if self.name else "section"
         mats = {}
-        for attr, shape in (("A", (3, 3)), ("B", (3, 3)), ("D", (3, 3)), ("S", (2, 2))):
+        for attr, shape in (("A", (3, 3)), ("D", (3, 3)), ("S", (2, 2)), ("B", (3, 3))):
             a = np.asarray(getattr(self, attr))
             if a.shape != shape:
                 raise InputError(f"{label}: array '{attr}' has shape {a.shape}, expected {shape}")
@@ -200,6 +200,8 @@ class ShellSection:
                 raise InputError(f"{label}: array '{attr}' must be real and finite")
             a = np.array(a, dtype=float)
             scale = max(np.abs(a).max(), 1e-300)
+            if attr == "B":  # coupling: compare with sqrt(|A| |D|), its natural scale
+                scale = max(scale, np.sqrt(np.abs(mats["A"]).max() * np.abs(mats["D"]).max()))
             if np.abs(a - a.T).max() > 1e-9 * scale:
                 raise InputError(f"{label}: array '{attr}' is not symmetric")
             a = 0.5 * (a + a.T)

@@ -126,3 +126,35 @@ def cone(r0: float, r1: float, length: float, n_axial: int, n_circ: int) -> Shel
 def cylinder(radius: float, length: float, n_axial: int, n_circ: int) -> ShellMesh:
     """A circular cylinder about the z axis (see :func:`cone`)."""
     return cone(radius, radius, length, n_axial, n_circ)
+
+
+def mesh_block(mesh: ShellMesh, section, group="shell", *, triangles: str | None = None, first_id: int = 1,
+               **kwargs):
+    """Shell elements on a structured mesh: ``shell_quad4`` (default) or ``shell_tria3``.
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+    section : ShellSection
+    group : str
+        Substructure label of every element.
+    triangles : {"alternate", "same"}, optional
+        Cut every quadrilateral into two triangles with this pattern (see :meth:`ShellMesh.triangles`).
+    first_id : int
+        Id of the first element.
+    kwargs
+        Passed to the element routine (``lumped``, ``drilling``, ``material_axis``, ``split``,
+        ``bending``, ...).
+
+    Returns
+    -------
+    ElementBlock
+    """
+    from .shell_quad4 import shell_quad4
+    from .shell_tria3 import shell_tria3
+
+    conn = mesh.quads if triangles is None else mesh.triangles(triangles)
+    xyz = mesh.coords[np.searchsorted(mesh.node_ids, conn)]
+    ids = np.arange(first_id, first_id + len(conn))
+    fn = shell_quad4 if triangles is None else shell_tria3
+    return fn(ids, conn, xyz, section, group, **kwargs)

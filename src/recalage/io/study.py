@@ -1,0 +1,616 @@
+"""The study file (TOML): model source, test source, sensor mapping, parameters, settings, outputs.
+
+``load_study(path) -> Study``. Every key is checked: an unknown key is reported with the file, the
+table and the nearest valid key; relative paths are relative to the study file; lengths of the
+model and of the test must be in the same declared unit. docs/study-file.md documents the format
+with a complete example. ``export_example(name, directory)`` writes a bundled example as a study
+file plus its data files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..measurement import ModalData, Sensors
+
+LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": 0.0254, "ft": 0.3048}
+FREQUENCY_UNITS = ("Hz", "rad/s")
+
+#: valid keys of each table (None: free-form table)
+SCHEMA: dict[str, dict[str, Any]] = {
+    "": {"study": dict, "model": dict, "test": dict, "sensors": dict, "parameters": list, "settings": dict,
+         "outputs": dict},
+    "study": {"name": str, "description": str},
+    "model": {"source": str, "path": str, "example": str, "substructures": dict, "mass": str, "spc_id": int,
+              "length_unit": str, "k": (dict, str), "m": (dict, str), "k0": str, "m0": str, "dof_labels": str},
+    "test": {"source": str, "path": str, "geometry": str, "frequencies": (str, list), "shapes": str,
+             "sensors": str, "dofs": (str, list), "quantity": str, "length_unit": str, "frequency_unit": str,
+             "example": str},
+    "sensors": {"mapping": str, "tolerance": (float, int), "node_map": dict, "channels": list, "exclude": list,
+                "rotations": bool},
+    "parameters": {"name": str, "substructure": str, "kind": str, "property": str, "pieces": list,
+                   "value": (float, int), "lower": (float, int), "upper": (float, int), "exponent": (float, int),
+                   "unit": str, "matrix": str},
+    "settings": {"r": (float, int), "gamma": (float, int), "norm": str, "norm_mass": str, "norm_scale": (float, int),
+                 "delta": (float, int), "xi_0": (float, int), "max_iterations": int, "min_progress": (float, int),
+                 "modes": list, "weights": list, "include": list, "exclude": list},
+    "outputs": {"directory": str, "json": bool, "csv": bool, "vtk": bool, "bdf_patch": bool, "figures": bool},
+}
+CHANNEL_KEYS = {"node": int, "direction": (str, list), "label": str}
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """CRE and updating settings of a study (plain values; defaults as the paper's).
+
+    Attributes
+    ----------
+    r, gamma : float
+        Confidence in the shapes and strain/kinetic split, both in (0, 1).
+    norm, norm_mass : str
+        Measurement norm G (``"kinetic"``, ``"stiffness"``, ``"identity"``) and sensor mass.
+    norm_scale : float
+    delta : float
+        Localisation threshold in (0, 1].
+    xi_0 : float
+        Target global CRE [%].
+    max_iterations : int
+    min_progress : float
+    modes : tuple of int or None
+        1-based positions of the measured modes used (default all).
+    weights : tuple of float or None
+        Mode weights z_j (default equal).
+    include, exclude : tuple of str
+        Substructures always / never selected by the localisation.
+    """
+
+    r: float = 0.5
+    gamma: float = 0.5
+    norm: str = "kinetic"
+    norm_mass: str = "uniform"
+    norm_scale: float = 1.0
+    delta: float = 0.8
+    xi_0: float = 1.0
+    max_iterations: int = 5
+    min_progress: float = 0.02
+    modes: tuple | None = None
+    weights: tuple | None = None
+    include: tuple = ()
+    exclude: tuple = ()
+
+    def cre_settings(self):
+        """The :class:`recalage.cre.settings.CRESettings` of these values."""
+        from ..cre.settings import CRESettings
+
+        return CRESettings(r=self.r, gamma=self.gamma, norm=self.norm, norm_mass=self.norm_mass,
+                           norm_scale=self.norm_scale)
+
+    def update_settings(self):
+        """The :class:`recalage.updating.loop.UpdateSettings` of these values."""
+        from ..updating.loop import UpdateSettings
+
+        return UpdateSettings(delta=self.delta, xi_0=self.xi_0, max_iterations=self.max_iterations,
+                              min_progress=self.min_progress, include=tuple(self.include),
+                              exclude=tuple(self.exclude))
+
+
+@dataclass(frozen=True)
+class Study:
+    """A loaded study.
+
+    Attributes
+    ----------
+    name : str
+    source : Path
+        The study file.
+    model : Model
+    data : ModalData
+    settings : StudySettings
+    output_dir : Path
+    outputs : dict
+        ``json``, ``csv``, ``vtk``, ``bdf_patch``, ``figures`` switches.
+    bdf : BdfResult or None
+        When the model comes from a Nastran deck (for VTK frames and the updated cards).
+    """
+
+    name: str
+    source: Path
+    model: Any
+    data: ModalData
+    settings: StudySettings
+    output_dir: Path
+    outputs: dict = field(default_factory=dict)
+    bdf: Any = None
+
+    @property
+    def cre(self):
+        return self.settings.cre_settings()
+
+    @property
+    def update(self):
+        return self.settings.update_settings()
+
+    @property
+    def out(self) -> Path:
+        return self.output_dir
+
+
+# ----------------------------------------------------------------------------- validation helpers
+class _Ctx:
+    def __init__(self, path: Path):
+        self.path = path
+        self.dir = path.parent
+
+    def err(self, msg: str) -> InputError:
+        return InputError(msg, source=str(self.path))
+
+    def resolve(self, p: str, key: str) -> Path:
+        q = Path(os.path.expanduser(p))
+        q = q if q.is_absolute() else self.dir / q
+        if not q.exists():
+            raise self.err(f"{key} = '{p}': no such file ({q})")
+        return q
+
+
+def _type_name(t) -> str:
+    ts = t if isinstance(t, tuple) else (t,)
+    if set(ts) == {float, int}:
+        return "a number"
+    return " or ".join({str: "a string", int: "an integer", float: "a number", bool: "true/false",
+                        dict: "a table", list: "an array"}[x] for x in ts)
+
+
+def _check_table(ctx: _Ctx, table: dict, schema: dict, where: str) -> None:
+    for k, v in table.items():
+        if k not in schema:
+            near = difflib.get_close_matches(k, list(schema), n=1, cutoff=0.5)
+            hint = f"; did you mean '{near[0]}'?" if near else f" (valid keys: {', '.join(sorted(schema))})"
+            raise ctx.err(f"unknown key '{(where + '.') if where else ''}{k}'{hint}")
+        t = schema[k]
+        ts = t if isinstance(t, tuple) else (t,)
+        ok = isinstance(v, ts) and not (isinstance(v, bool) and bool not in ts)
+        if not ok:
+            raise ctx.err(f"key '{(where + '.') if where else ''}{k}' must be {_type_name(t)}, got {v!r}")
+        if isinstance(v, float) and not np.isfinite(v):
+            raise ctx.err(f"key '{where}.{k}' is not finite ({v})")
+
+
+def _choice(ctx, value, choices, key):
+    if value not in choices:
+        near = difflib.get_close_matches(str(value), list(choices), n=1, cutoff=0.4)
+        raise ctx.err(f"{key} = '{value}' is not one of {list(choices)}" + (f"; did you mean '{near[0]}'?" if near else ""))
+    return value
+
+
+# ----------------------------------------------------------------------------- model and test
+def _parameter_specs(ctx: _Ctx, entries: list):
+    from ..model import ParameterSpec
+
+    specs = []
+    for i, e in enumerate(entries):
+        where = f"parameters[{i + 1}]"
+        if not isinstance(e, dict):
+            raise ctx.err(f"{where} must be a table ([[parameters]])")
+        _check_table(ctx, e, SCHEMA["parameters"], where)
+        if "substructure" not in e:
+            raise ctx.err(f"{where}: 'substructure' is required")
+        kind = _choice(ctx, e.get("kind", "stiffness_factor"), ("stiffness_factor", "mass_factor", "property"),
+                       f"{where}.kind")
+        if kind == "property" and "property" not in e:
+            raise ctx.err(f"{where}: a property parameter needs 'property' (e.g. \"E\", \"rho\", \"t\")")
+        sub = e["substructure"]
+        name = e.get("name") or {"stiffness_factor": f"K_{sub}", "mass_factor": f"M_{sub}"}.get(kind) or \
+            f"{e['property']}_{sub}"
+        lo, hi = e.get("lower"), e.get("upper")
+        if lo is not None and hi is not None and not lo < hi:
+            raise ctx.err(f"{where}: lower = {lo} must be below upper = {hi}")
+        specs.append(ParameterSpec(name, sub, kind, matrix=e.get("matrix"),
+                                   pieces=tuple(e["pieces"]) if "pieces" in e else None,
+                                   property_name=e.get("property"),
+                                   value=None if e.get("value") is None else float(e["value"]),
+                                   exponent=float(e.get("exponent", 1.0)),
+                                   lower=None if lo is None else float(lo), upper=None if hi is None else float(hi),
+                                   unit=e.get("unit", "")))
+    return specs
+
+
+def _apply_parameter_overrides(ctx, model, entries):
+    """For an example model: [[parameters]] restrict to / re-bound the example's own parameters."""
+    params = {p.name: p for p in model.parameters}
+    out = dict(params)
+    for i, e in enumerate(entries):
+        _check_table(ctx, e, SCHEMA["parameters"], f"parameters[{i + 1}]")
+        n = e.get("name")
+        if n not in params:
+            near = difflib.get_close_matches(str(n), list(params), n=3)
+            raise ctx.err(f"parameters[{i + 1}].name = '{n}' is not a parameter of the example"
+                          + (f"; did you mean {near}?" if near else ""))
+        out[n] = dataclasses.replace(params[n], **{k: float(e[k]) for k in ("lower", "upper", "value") if k in e})
+    try:
+        return dataclasses.replace(model, parameters=tuple(out[p.name] for p in model.parameters))
+    except InputError as exc:
+        raise ctx.err(str(exc)) from None
+
+
+def _load_model(ctx: _Ctx, m: dict, params: list | None):
+    _check_table(ctx, m, SCHEMA["model"], "model")
+    src = _choice(ctx, m.get("source", "bdf" if "path" in m else "example" if "example" in m else None),
+                  ("bdf", "matrices", "example"), "model.source")
+    bdf = example = None
+    if src == "bdf":
+        if "path" not in m:
+            raise ctx.err("model.path is required for source = 'bdf'")
+        from .bdf import read_bdf
+
+        subs = m.get("substructures")
+        if subs is not None:
+            for k, v in subs.items():
+                if not isinstance(v, list) or not all(isinstance(x, int) for x in v):
+                    raise ctx.err(f"model.substructures.{k} must be an array of element ids")
+        bdf = read_bdf(ctx.resolve(m["path"], "model.path"), substructures=subs, spc_id=m.get("spc_id"),
+                       mass=m.get("mass"), parameters=_parameter_specs(ctx, params) if params else "factors")
+        model = bdf.model
+    elif src == "matrices":
+        if "k" not in m or "m" not in m and "m0" not in m:
+            raise ctx.err("model.k and model.m are required for source = 'matrices'")
+        from ..model.from_matrices import model_from_matrices
+        from .matrices import read_dof_labels, read_matrix
+
+        def mat(v, key):
+            p = str(v)
+            var = None
+            if ":" in p and not (ctx.dir / p).exists() and not Path(p).exists():
+                p, var = p.rsplit(":", 1)
+            return read_matrix((ctx.resolve(p, key), var))
+
+        kk = m["k"] if isinstance(m["k"], dict) else {"all": m["k"]}
+        kp = {s: mat(v, f"model.k.{s}") for s, v in kk.items()}
+        mp = None
+        if "m" in m:
+            mp = {s: mat(v, f"model.m.{s}") for s, v in m["m"].items()} if isinstance(m["m"], dict) else \
+                mat(m["m"], "model.m")
+        n = next(iter(kp.values())).shape[0]
+        lab = None if "dof_labels" not in m else read_dof_labels(ctx.resolve(m["dof_labels"], "model.dof_labels"), n)
+        model = model_from_matrices(kp, mp, dof_labels=lab,
+                                    k0=mat(m["k0"], "model.k0") if "k0" in m else None,
+                                    m0=mat(m["m0"], "model.m0") if "m0" in m else None,
+                                    parameters=_parameter_specs(ctx, params) if params else "factors",
+                                    name=Path(ctx.path).stem)
+    else:
+        from ..examples.registry import load_example
+
+        if "example" not in m:
+            raise ctx.err("model.example is required for source = 'example'")
+        try:
+            example = load_example(m["example"])
+        except InputError as exc:
+            raise ctx.err(f"model.example: {exc}") from None
+        model = example.model
+        if params:
+            model = _apply_parameter_overrides(ctx, model, params)
+    unit = _choice(ctx, m.get("length_unit", "m"), tuple(LENGTH_UNITS), "model.length_unit")
+    return model, bdf, example, unit
+
+
+def _read_sensor_table(ctx, path: Path) -> Sensors:
+    from .sensor_map import parse_direction
+
+    labels, nodes, dirs = [], [], []
+    for i, raw in enumerate(path.read_text(errors="replace").splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        toks = [t.strip() for t in line.replace(";", ",").split(",")] if "," in line or ";" in line else line.split()
+        if len(toks) not in (3, 5):
+            raise InputError("expected 'label, node, direction' or 'label, node, dx, dy, dz'", source=str(path),
+                             line=i)
+        try:
+            node = int(toks[1])
+        except ValueError:
+            if not labels:
+                continue  # header line
+            raise InputError(f"node '{toks[1]}' is not an integer", source=str(path), line=i) from None
+        try:
+            d = parse_direction(toks[2] if len(toks) == 3 else [float(x) for x in toks[2:]])
+        except (InputError, ValueError) as exc:
+            raise InputError(str(exc), source=str(path), line=i) from None
+        if toks[0] in labels:
+            raise InputError(f"duplicate channel '{toks[0]}'", source=str(path), line=i)
+        labels.append(toks[0])
+        nodes.append(node)
+        dirs.append(d)
+    if not labels:
+        raise InputError("no sensor line", source=str(path))
+    return Sensors(np.array(labels), np.array(nodes), np.array(dirs))
+
+
+def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: str) -> ModalData:
+    from .matrices import read_array, read_modal_arrays, sensors_from_dofs
+
+    _check_table(ctx, t, SCHEMA["test"], "test")
+    _check_table(ctx, sens, SCHEMA["sensors"], "sensors")
+    src = _choice(ctx, t.get("source", "uff" if "path" in t else None), ("uff", "csv", "npz", "example"),
+                  "test.source")
+    quantity = _choice(ctx, t.get("quantity", "displacement"), ("displacement", "velocity", "acceleration"),
+                       "test.quantity")
+    unit = _choice(ctx, t.get("length_unit", model_unit), tuple(LENGTH_UNITS), "test.length_unit")
+    if unit != model_unit:
+        raise ctx.err(f"units do not match: test.length_unit = '{unit}' but model.length_unit = '{model_unit}'; "
+                      "convert one of them")
+    funit = _choice(ctx, t.get("frequency_unit", "Hz"), FREQUENCY_UNITS, "test.frequency_unit")
+    fscale = 1.0 if funit == "Hz" else 1 / (2 * np.pi)
+    for i, ch in enumerate(sens.get("channels", [])):
+        if not isinstance(ch, dict):
+            raise ctx.err(f"sensors.channels[{i + 1}] must be a table {{node = ..., direction = ...}}")
+        _check_table(ctx, ch, CHANNEL_KEYS, f"sensors.channels[{i + 1}]")
+        if "node" not in ch or "direction" not in ch:
+            raise ctx.err(f"sensors.channels[{i + 1}] needs 'node' and 'direction'")
+    if src == "example":
+        if example is None or example.data is None:
+            raise ctx.err("test.source = 'example' needs model.source = 'example' with test data")
+        data = example.data
+    elif src == "uff":
+        from .sensor_map import modal_data_from_uff
+        from .uff import read_uff
+
+        if "path" not in t:
+            raise ctx.err("test.path is required for source = 'uff'")
+        content = read_uff(ctx.resolve(t["path"], "test.path"))
+        if content.units is not None and content.units.get("length"):
+            f = float(content.units["length"])
+            if abs(f / LENGTH_UNITS[unit] - 1) > 1e-6:
+                raise ctx.err(f"units do not match: the test file's dataset 164 gives lengths in units of {f:g} m, "
+                              f"but test.length_unit = '{unit}'")
+        node_map = {}
+        for k, v in sens.get("node_map", {}).items():
+            try:
+                node_map[int(k)] = int(v)
+            except (TypeError, ValueError):
+                raise ctx.err(f"sensors.node_map: '{k}' = {v!r} must map a test node id to an FE node id") from None
+        channels = None
+        if sens.get("channels"):
+            channels = [(c["node"], c["direction"]) + ((c["label"],) if "label" in c else ()) for c in sens["channels"]]
+        geometry = read_uff(ctx.resolve(t["geometry"], "test.geometry")) if "geometry" in t else None
+        mapping = _choice(ctx, sens.get("mapping", "id"), ("id", "nearest"), "sensors.mapping")
+        try:
+            data = modal_data_from_uff(content, bdf if bdf is not None else model, mapping=mapping,
+                                       tolerance=sens.get("tolerance"), node_map=node_map or None, channels=channels,
+                                       geometry=geometry, rotations=bool(sens.get("rotations", False)))
+        except InputError as exc:
+            raise InputError(f"{exc} (study {ctx.path.name}, [sensors])") from None
+        if fscale != 1.0:
+            data = dataclasses.replace(data, frequencies_hz=data.frequencies_hz * fscale)
+        if "quantity" in t and t["quantity"] != data.quantity:
+            raise ctx.err(f"test.quantity = '{t['quantity']}' but the file's modes are in {data.quantity}")
+    else:
+        if src == "npz":
+            if "path" not in t:
+                raise ctx.err("test.path is required for source = 'npz'")
+            p = ctx.resolve(t["path"], "test.path")
+            try:
+                with np.load(p, allow_pickle=False) as z:
+                    arrays = {k: z[k] for k in z.files}
+            except Exception as exc:
+                raise InputError(f"cannot read: {exc}", source=str(p)) from None
+            for k in ("frequencies_hz", "shapes"):
+                if k not in arrays:
+                    raise InputError(f"array '{k}' is missing (it has {sorted(arrays)})", source=str(p))
+            freqs, shapes = arrays["frequencies_hz"], arrays["shapes"]
+            if "sensor_nodes" in arrays:
+                d = arrays.get("sensor_directions")
+                lab = arrays.get("sensor_labels", np.array([str(i + 1) for i in range(len(arrays["sensor_nodes"]))]))
+                sensors = Sensors(lab.astype(str), arrays["sensor_nodes"], d,
+                                  arrays.get("sensor_rotational"))
+            elif "dofs" in arrays:
+                sensors = sensors_from_dofs(model, arrays["dofs"], source=str(p))
+            else:
+                raise InputError("give 'sensor_nodes' and 'sensor_directions', or 'dofs' (1-based)", source=str(p))
+        else:
+            for k in ("frequencies", "shapes"):
+                if k not in t:
+                    raise ctx.err(f"test.{k} is required for source = 'csv'")
+            freqs = t["frequencies"] if isinstance(t["frequencies"], list) else read_array(
+                ctx.resolve(t["frequencies"], "test.frequencies"))
+            shapes = ctx.resolve(t["shapes"], "test.shapes")
+            if "sensors" in t:
+                sensors = _read_sensor_table(ctx, ctx.resolve(t["sensors"], "test.sensors"))
+            elif "dofs" in t:
+                dofs = t["dofs"] if isinstance(t["dofs"], list) else read_array(ctx.resolve(t["dofs"], "test.dofs"))
+                sensors = sensors_from_dofs(model, np.asarray(dofs), source=str(ctx.path))
+            else:
+                raise ctx.err("the csv test needs test.sensors (a file) or test.dofs (1-based indices)")
+        freqs = np.asarray(freqs, dtype=float).reshape(-1) * fscale
+        data = read_modal_arrays(freqs, shapes, sensors, quantity=quantity)
+        if bdf is not None and not np.allclose(bdf.node_frames[bdf.model.dofmap.node_index(sensors.nodes)],
+                                               np.eye(3)):
+            fr = bdf.node_frames[bdf.model.dofmap.node_index(sensors.nodes)]
+            d = np.einsum("nji,nj->ni", fr, sensors.directions)
+            data = dataclasses.replace(data, sensors=dataclasses.replace(sensors, directions=d))
+        from .sensor_map import check_duplicates
+
+        check_duplicates(data.sensors.nodes, data.sensors.directions, data.sensors.rotational,
+                         data.sensors.labels, str(ctx.path))
+    # checks against the model
+    try:
+        data.sensors.observation(model.dofmap)
+    except InputError as exc:
+        raise ctx.err(f"[sensors]: {exc}") from None
+    if sens.get("exclude"):
+        try:
+            data = data.remove_sensors([str(x) for x in sens["exclude"]])
+        except InputError as exc:
+            raise ctx.err(f"sensors.exclude: {exc}") from None
+    return data
+
+
+def _settings(ctx: _Ctx, s: dict, n_modes: int) -> StudySettings:
+    _check_table(ctx, s, SCHEMA["settings"], "settings")
+    kw = {k: s[k] for k in ("r", "gamma", "norm", "norm_mass", "norm_scale", "delta", "xi_0", "max_iterations",
+                            "min_progress") if k in s}
+    for k in ("r", "gamma"):
+        if k in kw and not 0 < kw[k] < 1:
+            raise ctx.err(f"settings.{k} = {kw[k]} must be in (0, 1)")
+    if "delta" in kw and not 0 < kw["delta"] <= 1:
+        raise ctx.err(f"settings.delta = {kw['delta']} must be in (0, 1]")
+    for k in ("xi_0", "min_progress", "max_iterations"):
+        if k in kw and kw[k] < 0:
+            raise ctx.err(f"settings.{k} = {kw[k]} must be non-negative")
+    if "norm_scale" in kw and not kw["norm_scale"] > 0:
+        raise ctx.err(f"settings.norm_scale = {kw['norm_scale']} must be positive")
+    if "norm" in kw:
+        _choice(ctx, kw["norm"], ("kinetic", "stiffness", "identity"), "settings.norm")
+    if "norm_mass" in kw:
+        _choice(ctx, kw["norm_mass"], ("uniform", "tributary", "condensed"), "settings.norm_mass")
+    modes = s.get("modes")
+    if modes is not None:
+        if not modes or not all(isinstance(k, int) and not isinstance(k, bool) for k in modes):
+            raise ctx.err("settings.modes must be a non-empty array of 1-based mode numbers")
+        bad = [k for k in modes if not 1 <= k <= n_modes]
+        if bad:
+            raise ctx.err(f"settings.modes: mode {bad[0]} does not exist (the test has {n_modes} modes)")
+        if len(set(modes)) != len(modes):
+            raise ctx.err("settings.modes lists a mode twice")
+    weights = s.get("weights")
+    if weights is not None:
+        n = len(modes) if modes is not None else n_modes
+        if len(weights) != n or not all(isinstance(w, (int, float)) and not isinstance(w, bool) and w >= 0
+                                        for w in weights) or sum(weights) <= 0:
+            raise ctx.err(f"settings.weights must be {n} non-negative numbers, not all zero")
+    for k in ("include", "exclude"):
+        if k in s and not all(isinstance(x, str) for x in s[k]):
+            raise ctx.err(f"settings.{k} must be an array of substructure names")
+    return StudySettings(**{k: (float(v) if k not in ("norm", "norm_mass", "max_iterations") else v)
+                            for k, v in kw.items()},
+                         modes=None if modes is None else tuple(modes),
+                         weights=None if weights is None else tuple(float(w) for w in weights),
+                         include=tuple(s.get("include", ())), exclude=tuple(s.get("exclude", ())))
+
+
+def load_study(path: str | os.PathLike) -> Study:
+    """Read and check a study file.
+
+    Parameters
+    ----------
+    path : path-like
+        The TOML study file.
+
+    Returns
+    -------
+    Study
+        With the selected modes and weights applied to ``data``.
+
+    Raises
+    ------
+    InputError
+        Naming the file and the key (with the nearest valid key for a misspelt one), or the data
+        file and its line.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("study file does not exist", source=str(p))
+    ctx = _Ctx(p.resolve())
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ctx.err(f"not UTF-8 text: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ctx.err(f"not valid TOML: {exc}") from None
+    _check_table(ctx, doc, SCHEMA[""], "")
+    for key in ("study", "outputs"):
+        _check_table(ctx, doc.get(key, {}), SCHEMA[key], key)
+    if "model" not in doc:
+        raise ctx.err("the [model] table is required")
+    if "test" not in doc:
+        raise ctx.err("the [test] table is required")
+    params = doc.get("parameters")
+    model, bdf, example, unit = _load_model(ctx, doc["model"], params)
+    data = _load_test(ctx, doc["test"], doc.get("sensors", {}), model, bdf, example, unit)
+    settings = _settings(ctx, doc.get("settings", {}), data.n_modes)
+    if settings.modes is not None:
+        data = data.select_modes(np.asarray(settings.modes) - 1)
+    if settings.weights is not None:
+        data = dataclasses.replace(data, weights=np.asarray(settings.weights))
+    for k in settings.include + settings.exclude:
+        if k not in model.substructures:
+            near = difflib.get_close_matches(k, list(model.substructures), n=3)
+            raise ctx.err(f"settings include/exclude: unknown substructure '{k}'" + (f"; did you mean {near}?" if near else ""))
+    outputs = dict(doc.get("outputs", {}))
+    out_dir = outputs.pop("directory", "results")
+    out = Path(os.path.expanduser(out_dir))
+    out = out if out.is_absolute() else ctx.dir / out
+    name = doc.get("study", {}).get("name", p.stem)
+    return Study(name, ctx.path, model, data, settings, out,
+                 {k: outputs.get(k, True) for k in ("json", "csv", "vtk", "bdf_patch", "figures")}, bdf)
+
+
+# ----------------------------------------------------------------------------- examples
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def export_example(name: str, directory: str | os.PathLike) -> list[Path]:
+    """Write a bundled example as a study file plus its data files (atomically, never overwriting inputs).
+
+    Parameters
+    ----------
+    name : str
+        Example name (``"beam"``, ``"beam-remark"``; see ``recalage example list``).
+    directory : path-like
+        Created if needed.
+
+    Returns
+    -------
+    list of Path
+        Files written: ``study.toml``, ``test.npz`` (exact data), ``test.uff`` (the same modes as
+        UFF 15 + 55, for other tools).
+    """
+    from ..examples.registry import load_example
+    from .atomic import atomic_path, write_text
+    from .uff import write_uff
+
+    ex = load_example(name)
+    if ex.data is None:
+        raise InputError(f"example '{name}' has no test data to export")
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    data = ex.data
+    s = data.sensors
+    with atomic_path(d / "test.npz") as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, frequencies_hz=data.frequencies_hz, shapes=data.shapes, sensor_labels=s.labels,
+                     sensor_nodes=s.nodes, sensor_directions=s.directions, sensor_rotational=s.rotational)
+    write_uff(d / "test.uff", data, model=ex.model)
+    up = ex.update
+    settings = StudySettings() if up is None else StudySettings(delta=up.delta, xi_0=up.xi_0,
+                                                                max_iterations=up.max_iterations,
+                                                                min_progress=up.min_progress)
+    lines = [
+        f"# recalage study: example '{name}' ({ex.description})",
+        "# Edit the sources to use your own model and test; see docs/study-file.md.",
+        "", "[study]", f"name = {_toml_value(name)}", "",
+        "[model]", 'source = "example"', f"example = {_toml_value(name)}", 'length_unit = "m"', "",
+        "[test]", 'source = "npz"            # exact data; test.uff holds the same modes (UFF 15 + 55)',
+        'path = "test.npz"', f"quantity = {_toml_value(data.quantity)}", 'length_unit = "m"', "",
+        "[sensors]", "exclude = []             # e.g. [\"10\"] to drop a defective sensor", "",
+        "[settings]",
+    ]
+    for k in ("r", "gamma", "norm", "delta", "xi_0", "max_iterations", "min_progress"):
+        lines.append(f"{k} = {_toml_value(getattr(settings, k))}")
+    lines += ["", "[outputs]", 'directory = "results"', "json = true", "csv = true", "vtk = true", ""]
+    write_text(d / "study.toml", "\n".join(lines))
+    return [d / "study.toml", d / "test.npz", d / "test.uff"]
