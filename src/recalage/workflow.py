@@ -55,7 +55,7 @@ def run_procedure(model: Model, data: ModalData, *, cre: CRESettings | None = No
                   settings: UpdateSettings | None = None, check_sensors: bool = True,
                   reference: dict | None = None, planted: dict | None = None, out: str | Path | None = None,
                   figures_on: bool = True, name: str = "", progress: Callable[[str], None] | None = None,
-                  executor=None) -> ProcedureResult:
+                  executor=None, vtk: bool = True, bdf=None) -> ProcedureResult:
     """Sensor check, localisation, correction loop; report.
 
     Parameters
@@ -70,7 +70,11 @@ def run_procedure(model: Model, data: ModalData, *, cre: CRESettings | None = No
     planted : dict, optional
         What a synthetic example planted, copied to result.json.
     out : path, optional
-        Directory for result.json and figures (created).
+        Directory for result.json, report.txt, CSV tables, the VTK error map and figures (created).
+    vtk : bool
+        Write ``final_cre_map.vtu`` (per-element CRE of the final model, fields U) for ParaView.
+    bdf : BdfResult, optional
+        The Nastran deck the model came from (node frames for the VTK file).
     """
     say = progress or (lambda m: None)
     problem = CREProblem(model, data, cre, executor=executor)
@@ -143,6 +147,9 @@ def run_procedure(model: Model, data: ModalData, *, cre: CRESettings | None = No
         with atomic_open(out / "report.txt") as fh:
             fh.write(text + "\n")
         files.append(out / "report.txt")
+        from .report.export import write_evaluation
+
+        files += write_evaluation(res.final.result, model, out, prefix="final_", vtk=vtk, bdf=bdf)
         if figures_on:
             bad = summary["defective_sensors"]
             files.append(figures.bar_figure(out / "localization_initial.png", loc0.labels, loc0.contributions,

@@ -97,7 +97,7 @@ def measurement_norms(model: Model, sensors: Sensors, Pi: sp.csr_matrix, omega: 
     """
     m = sensors.n
     n_modes = omega.shape[0]
-    scale = settings.norm_scale
+    scale = settings.scale
     if settings.norm == "kinetic":
         Ms = sensor_mass(model, sensors, Pi, settings.norm_mass, values, settings.solver)
         return scale * omega[:, None, None] ** 2 * Ms[None]

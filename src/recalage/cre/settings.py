@@ -34,6 +34,11 @@ class CRESettings:
         Symmetric 2n saddle-point system (default) or the n x n Schur complement on U.
     solver : str
         Factorisation: "auto", "pardiso", "superlu", "dense".
+    noise_level : float, optional
+        Noise-aware weight: the expected standard deviation of the shape noise as a fraction of
+        each mode's largest sensor amplitude. G is then multiplied by (0.01 / noise_level)^2, so
+        the data weight follows 1/sigma^2 and equals the plain kinetic norm at 1 % noise
+        (docs/measurement-norm.md).
     """
 
     r: float = 0.5
@@ -43,6 +48,7 @@ class CRESettings:
     norm_scale: float = 1.0
     form: str = "saddle"
     solver: str = "auto"
+    noise_level: float | None = None
 
     def __post_init__(self):
         if not 0 < self.r < 1:
@@ -55,8 +61,15 @@ class CRESettings:
             raise InputError(f"setting 'norm_mass' must be one of {NORM_MASSES}, got {self.norm_mass!r}")
         if not self.norm_scale > 0:
             raise InputError(f"setting 'norm_scale' must be positive, got {self.norm_scale}")
+        if self.noise_level is not None and not self.noise_level > 0:
+            raise InputError(f"setting 'noise_level' must be positive, got {self.noise_level}")
         if self.form not in FORMS:
             raise InputError(f"setting 'form' must be one of {FORMS}, got {self.form!r}")
+
+    @property
+    def scale(self) -> float:
+        """The factor on G: norm_scale, times (0.01 / noise_level)^2 when a noise level is given."""
+        return self.norm_scale * (1.0 if self.noise_level is None else (0.01 / self.noise_level) ** 2)
 
     @property
     def c(self) -> float:
