@@ -37,6 +37,7 @@ CANDIDATES = {
     "stiffness (Pi K^-1 Pi^T)^-1": CRESettings(norm="stiffness"),
     "kinetic, noise-aware": "noise-aware",
 }
+SCALES = {f"kinetic uniform x{k:g}": CRESettings(norm_scale=k) for k in (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)}
 
 
 def one(settings, noise, seed):
@@ -62,12 +63,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--noise", type=float, nargs="+", default=[0.005, 0.01, 0.03])
+    ap.add_argument("--set", choices=["candidates", "scales"], default="candidates",
+                    help="the norm candidates, or a scan of the kinetic norm's scale")
     args = ap.parse_args(argv)
     t0 = time.time()
     print(f"seeds 0..{args.seeds - 1}; paper case (+10 % E in group 7, sensor 10 gain 1.5)\n")
     print("| norm | noise | sensor 10 alone flagged | ratio s10 / next | group 7 first | |dE_7| % | |drho_7| % |")
     print("|---|---|---|---|---|---|---|")
-    for name, s in CANDIDATES.items():
+    for name, s in (CANDIDATES if args.set == "candidates" else SCALES).items():
         for noise in args.noise:
             rows = [one(s, noise, seed) for seed in range(args.seeds)]
             det = sum(r[0] for r in rows)

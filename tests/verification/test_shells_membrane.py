@@ -20,7 +20,7 @@ def fv32(n1, n2, **kw):
     b.fix(mesh.nodes_where(i=0))  # root clamped
     b.fix(mesh.node_ids, (2, 3, 4))  # plane stress: no out-of-plane motion
     m = b.build("none")
-    return modes(m.stiffness(), m.mass(), 6).frequencies_hz
+    return modes(m.stiffness(), m.mass(), 6, dense=False).frequencies_hz  # sparse path: few BLAS threads
 
 
 @pytest.mark.parametrize("kw", [dict(), dict(membrane="bbar")], ids=["allman", "bbar"])

@@ -21,14 +21,14 @@ TRIA_MITC = dict(triangles="alternate")
 TRIA_DK = dict(triangles="alternate", bending="dkt")
 
 
-def frequencies(mesh, section, fixes, n_modes, **kw):
+def frequencies(mesh, section, fixes, n_modes, dense=None, **kw):
     b = ModelBuilder()
     b.add_nodes(mesh.node_ids, mesh.coords)
     b.add_block(sm.mesh_block(mesh, section, "plate", split="groups", **kw))  # same K, fewer pieces
     for nodes, comps in fixes:
         b.fix(nodes, comps)
     m = b.build("none")
-    return modes(m.stiffness(), m.mass(), n_modes).frequencies_hz
+    return modes(m.stiffness(), m.mass(), n_modes, dense=dense).frequencies_hz
 
 
 def boundary(mesh):
@@ -106,7 +106,7 @@ def test_simply_supported_plate_converges_at_second_order(kw):
     err = []
     for n in (4, 8, 16):
         mesh = sm.plate(10, 10, n, n)
-        f = frequencies(mesh, THIN, [(boundary(mesh), (2,)), in_plane_fixed(mesh)], 1, **kw)
+        f = frequencies(mesh, THIN, [(boundary(mesh), (2,)), in_plane_fixed(mesh)], 1, dense=False, **kw)
         err.append(abs(f[0] / ref - 1))
     assert err[2] < err[1] < err[0]
     assert err[1] / err[2] > 3.0  # ~4 for O(h^2)

@@ -23,6 +23,8 @@ class Source:
     cre: object = None
     update: object = None
     out: object = None
+    outputs: dict = field(default_factory=dict)
+    bdf: object = None
 
 
 def resolve(spec: str, *, need_data: bool) -> Source:
@@ -41,12 +43,13 @@ def resolve(spec: str, *, need_data: bool) -> Source:
             from ..io.study import load_study
 
             st = load_study(path)
-            src = Source(path.stem, st.model, st.data, {}, {}, getattr(st, "cre", None), getattr(st, "update", None),
-                         getattr(st, "out", None))
+            src = Source(st.name or path.stem, st.model, st.data, {}, {}, st.cre, st.update, st.out,
+                         dict(st.outputs), st.bdf)
         elif suffix in (".bdf", ".dat", ".nas", ".blk"):
             from ..io.bdf import read_bdf
 
-            src = Source(path.stem, read_bdf(path).model)
+            bdf = read_bdf(path)
+            src = Source(path.stem, bdf.model, bdf=bdf)
         else:
             raise InputError(f"{spec}: unknown input type '{suffix}' (expected .toml, .bdf, .dat, .nas or example:NAME)")
     if need_data and src.data is None:
@@ -175,12 +178,19 @@ def _update_args(p) -> None:
 def _run_source(src, args, out) -> int:
     from ..workflow import run_procedure
 
+    outputs = src.outputs
     pr = run_procedure(src.model, src.data, cre=_cre_settings(args, src.cre), settings=_update_settings(args, src.update),
                        reference=src.reference, planted=src.planted, out=out, name=src.name,
-                       figures_on=not getattr(args, "no_figures", False),
+                       figures_on=outputs.get("figures", True) and not getattr(args, "no_figures", False),
+                       vtk=outputs.get("vtk", True), bdf=src.bdf,
                        progress=(lambda m: print(m, file=sys.stderr)) if not args.quiet else None)
     _print(pr.text)
-    for f in pr.files:
+    files = list(pr.files)
+    if out is not None and src.bdf is not None and outputs.get("bdf_patch", True):
+        from ..io.bdf_write import write_bdf_patch
+
+        files.append(write_bdf_patch(Path(out) / "updated_properties.bdf", src.bdf, pr.update.values))
+    for f in files:
         _print(f"wrote {f}")
     return 0
 

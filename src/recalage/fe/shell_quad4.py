@@ -58,9 +58,6 @@ def _covariant_shear(xy: np.ndarray, xi: float, eta: float, direction: int) -> n
     return row
 
 
-_G3 = np.sqrt(0.6)
-GAUSS_3X3 = np.array([[a, b] for b in (-_G3, 0.0, _G3) for a in (-_G3, 0.0, _G3)])
-W_3X3 = np.array([wa * wb for wb in (5 / 9, 8 / 9, 5 / 9) for wa in (5 / 9, 8 / 9, 5 / 9)])
 EDGES = ((0, 1), (1, 2), (2, 3), (3, 0))
 
 
@@ -107,8 +104,8 @@ def local_operators(xy: np.ndarray, membrane: str = "allman", bending: str = "mi
     ----------
     xy : ndarray, shape (n_elem, 4, 2)
     membrane : {"allman", "bbar"}
-        Allman-type drilling interpolation of the in-plane displacements (3 x 3 points), or
-        bilinear displacements with the in-plane shear strain at the centre (2 x 2 points).
+        Allman-type drilling interpolation of the in-plane displacements, or bilinear
+        displacements with the in-plane shear strain at the centre (both 2 x 2 points).
 
     Returns
     -------
@@ -136,7 +133,7 @@ def local_operators(xy: np.ndarray, membrane: str = "allman", bending: str = "mi
         "xi_m": _covariant_shear(xy, 0.0, -1.0, 0), "xi_p": _covariant_shear(xy, 0.0, 1.0, 0),
         "eta_m": _covariant_shear(xy, -1.0, 0.0, 1), "eta_p": _covariant_shear(xy, 1.0, 0.0, 1),
     }
-    pts, wts = (GAUSS_3X3, W_3X3) if membrane == "allman" else (GAUSS_2X2, np.ones(4))
+    pts, wts = GAUSS_2X2, np.ones(4)
     ng = len(pts)
     Bm = np.zeros((n_e, ng, 3, 24))
     Bk = np.zeros((n_e, ng, 3, 24))

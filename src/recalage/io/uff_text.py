@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][-+]?\d+)?"
 NUMBER = re.compile(_NUM)
-NUMERIC_LINE = re.compile(rf"^\s*(?:{_NUM}\s*)+$")
+NUMERIC_LINE = re.compile(rf"^\s*(?:(?>{_NUM})\s*)+$")  # atomic: no backtracking blow-up
 D_EXPONENT = re.compile(r"(?<=[0-9.])[dD](?=[-+]?\d)")
 
 

@@ -184,7 +184,7 @@ class ModelBuilder:
         offsets = np.cumsum([0] + [b.n_elem for b in self.blocks])
         k_groups: dict[tuple, list[ElementStack]] = {}
         m_groups: dict[tuple, list[ElementStack]] = {}
-        self._props: dict[tuple, list[np.ndarray]] = {}
+        props: dict[tuple, list[np.ndarray]] = {}
         for bi, b in enumerate(self.blocks):
             dofs = np.searchsorted(raw, codes_per_block[bi])
             rows = np.arange(offsets[bi], offsets[bi + 1])
@@ -196,7 +196,7 @@ class ModelBuilder:
                         st = ElementStack(rows[mask], dofs[mask], a[mask])
                         store.setdefault((int(s), b.kind, pname), []).append(st)
                 for prop, vals in b.properties.items():
-                    self._props.setdefault((int(s), prop), []).append(np.asarray(vals)[mask])
+                    props.setdefault((int(s), prop), []).append(np.asarray(vals)[mask])
 
         def make(store):
             out = []
@@ -228,10 +228,10 @@ class ModelBuilder:
                                  for p in m_pieces)
         dofmap = DofMap(ids, xyz, raw, free, sp.csr_matrix(T))
 
-        params, terms = self._parameters(parameters, subs, k_pieces, m_pieces)
+        params, terms = self._parameters(parameters, subs, k_pieces, m_pieces, props)
         return Model(dofmap, k_pieces, m_pieces, tuple(params), tuple(terms), subs, table, self.name)
 
-    def _parameters(self, parameters, subs, k_pieces, m_pieces):
+    def _parameters(self, parameters, subs, k_pieces, m_pieces, props):
         if isinstance(parameters, str):
             if parameters == "none":
                 return [], []
@@ -249,7 +249,7 @@ class ModelBuilder:
         for sp_ in specs:
             j = len(params)  # index of this spec's (first) parameter
             if hasattr(sp_, "make_terms"):  # multi-parameter specs (e.g. shell_parameters.OrthotropicParameterSpec)
-                p_new, t_new = sp_.make_terms(subs, k_pieces, m_pieces, j, getattr(self, "_props", None))
+                p_new, t_new = sp_.make_terms(subs, k_pieces, m_pieces, j, props)
                 params.extend(p_new)
                 terms.extend(t_new)
                 continue
@@ -272,7 +272,7 @@ class ModelBuilder:
                 if ref is None:
                     if sp_.property_name is None:
                         raise InputError(f"parameter '{sp_.name}': a property needs a reference or property_name")
-                    vals = np.concatenate(self._props.get((s, sp_.property_name), [np.zeros(0)]))
+                    vals = np.concatenate(props.get((s, sp_.property_name), [np.zeros(0)]))
                     if vals.size == 0:
                         raise InputError(f"parameter '{sp_.name}': no element of '{sp_.substructure}' has "
                                          f"property '{sp_.property_name}'")

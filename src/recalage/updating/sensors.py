@@ -3,7 +3,7 @@
 Detection rule (docs/sensors.md): on a = sqrt(xi_sens^2) — the size of each channel's misfit —
 a channel is an outlier when its robust z-score (a - median(a)) / (1.4826 MAD(a)) exceeds
 ``z_threshold`` (default 6), over modes (weighted by z_j) or in a single mode
-(``z_threshold_mode``, default 10). The square root makes noise misfits roughly half-normal.
+(``z_threshold_mode``, default 15). The square root makes noise misfits roughly half-normal.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ class SensorScores:
         return [(str(self.labels[i]), float(self.indicator[i]), float(self.z[i])) for i in o]
 
 
-def score_sensors(result: CREResult, *, z_threshold: float = 6.0, z_threshold_mode: float = 10.0) -> SensorScores:
+def score_sensors(result: CREResult, *, z_threshold: float = 6.0, z_threshold_mode: float = 15.0) -> SensorScores:
     """Scores of every channel from a CRE evaluation."""
     ind = result.sensor_T
     z = robust_z(ind)
@@ -134,7 +134,7 @@ def _z_of(result: CREResult, label: str, **kw) -> tuple[float, float]:
     """(over-modes z, largest of z / threshold over the two tests): below 1 means not an outlier."""
     sc = score_sensors(result, **kw)
     i = list(sc.labels).index(label)
-    rel = max(sc.z[i] / kw.get("z_threshold", 6.0), sc.z_mode[i].max() / kw.get("z_threshold_mode", 10.0))
+    rel = max(sc.z[i] / kw.get("z_threshold", 6.0), sc.z_mode[i].max() / kw.get("z_threshold_mode", 15.0))
     return float(sc.z[i]), float(rel)
 
 
@@ -158,7 +158,7 @@ def fit_factor(problem: CREProblem, data: ModalData, label: str) -> float:
     return float(num / den)
 
 
-def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_mode: float = 10.0,
+def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_mode: float = 15.0,
                   max_rounds: int = 10, sign_tolerance: float = 0.15, correct: bool = True,
                   progress: Callable[[str], None] | None = None) -> SensorReport:
     """Find defective channels, diagnose them and correct or remove them.

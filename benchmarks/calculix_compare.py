@@ -1,0 +1,230 @@
+"""Cross-check of recalage's shell frequencies against CalculiX (ccx, S8R elements).
+
+For a plate, a cylinder and a cone, the same geometry (one mapping from the parameter square) is
+meshed twice: 4-node flat shells for recalage, 8-node curved S8R shells for CalculiX (mid-side
+nodes on the true surface). The script writes the CalculiX deck, runs ``ccx``, reads the
+eigenfrequencies from ``job.dat`` and prints both sets and their differences.
+
+Run: ``.venv/bin/python benchmarks/calculix_compare.py [plate|cylinder|cone ...] [--keep DIR]``
+(needs ``ccx`` on PATH: ``apt-get install -y calculix-ccx``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from recalage.fe import modes
+from recalage.fe import shell_meshes as sm
+from recalage.fe.materials import isotropic_section
+from recalage.model import ModelBuilder
+
+
+@dataclass(frozen=True)
+class Case:
+    """A shell geometry, its supports and its meshes.
+
+    ``surface(s, t)`` maps the parameter square [0, 1]^2 (arrays) to points (..., 3); ``periodic``
+    closes the t direction (cylinders, cones). ``supports`` is a list of (selector(s, t) -> bool
+    array, components 0..5) applied to every node of both meshes; ``ours`` and ``ccx`` give the
+    element counts (n_s, n_t) of the two meshes.
+    """
+
+    name: str
+    surface: Callable
+    periodic: bool
+    E: float
+    nu: float
+    rho: float
+    t: float
+    supports: list
+    n_modes: int
+    ours: tuple
+    ccx: tuple
+    element: dict = field(default_factory=dict)
+
+
+def _on(value, axis, tol=1e-9):
+    return lambda s, t: np.abs((s if axis == 0 else t) - value) < tol
+
+
+def _plate(s, t):
+    return np.stack([10.0 * s, 10.0 * t, 0.0 * s], axis=-1)
+
+
+def _cone(r0, r1, length):
+    def surface(s, t):
+        r = r0 + (r1 - r0) * s
+        th = 2 * np.pi * t
+        return np.stack([r * np.cos(th), r * np.sin(th), length * s], axis=-1)
+    return surface
+
+
+def _first_node(s, t):
+    return (np.abs(s) < 1e-9) & (np.abs(t) < 1e-9)
+
+
+CASES = {
+    # NAFEMS FV16: cantilever thin square plate
+    "plate": Case("plate (FV16 cantilever, 10 x 10 x 0.05 m)", _plate, False, 200e9, 0.3, 8000.0, 0.05,
+                  [(_on(0.0, 0), (0, 1, 2, 3, 4, 5))], 6, (16, 16), (16, 16)),
+    # shear-diaphragm cylinder of fe-verification.md (Flügge reference), axial rigid mode removed at one node
+    "cylinder": Case("cylinder (R 0.25, L 1, h 2 mm, shear diaphragms)", _cone(0.25, 0.25, 1.0), True, 210e9, 0.3,
+                     7850.0, 0.002, [(_on(0.0, 0), (0, 1)), (_on(1.0, 0), (0, 1)), (_first_node, (2,))], 8,
+                     (20, 128), (24, 72), dict(bending="dkq")),
+    # clamped-free cone: r 0.5 -> 0.25 over 1 m, h 3 mm, clamped at the large end
+    "cone": Case("cone (r 0.5 -> 0.25, L 1, h 3 mm, clamped-free)", _cone(0.5, 0.25, 1.0), True, 70e9, 0.33,
+                 2700.0, 0.003, [(_on(0.0, 0), (0, 1, 2, 3, 4, 5))], 8, (16, 96), (16, 48), dict(bending="dkq")),
+}
+
+
+# ---------------------------------------------------------------------------- lattices
+def _lattice(ns: int, nt: int, periodic: bool, step: int):
+    """Parameter lattice with ``step`` points per element edge (1: corners, 2: quadratic)."""
+    mt = step * nt if periodic else step * nt + 1
+    i, j = np.meshgrid(np.arange(step * ns + 1), np.arange(mt), indexing="ij")
+    keep = ~((i % 2 == 1) & (j % 2 == 1)) if step == 2 else np.ones_like(i, bool)
+    ids = np.full(i.shape, -1)
+    ids[keep] = np.arange(1, keep.sum() + 1)
+    return i / (step * ns), j / (step * nt), ids
+
+
+def recalage_frequencies(case: Case) -> np.ndarray:
+    ns, nt = case.ours
+    s, t, ids = _lattice(ns, nt, case.periodic, 1)
+    xyz = case.surface(s, t)
+    ei, ej = np.meshgrid(np.arange(ns), np.arange(nt), indexing="ij")
+    ei, ej = ei.ravel(), ej.ravel()
+    jn = (ej + 1) % ids.shape[1]
+    quads = np.stack([ids[ei, ej], ids[ei + 1, ej], ids[ei + 1, jn], ids[ei, jn]], axis=1)
+    order = np.argsort(ids.ravel())
+    mesh = sm.ShellMesh(ids.ravel()[order], xyz.reshape(-1, 3)[order], quads,
+                        np.stack([i.ravel() for i in np.meshgrid(np.arange(ns + 1), np.arange(ids.shape[1]),
+                                                                 indexing="ij")], axis=1)[order], (ns, nt))
+    sec = isotropic_section(case.E, case.nu, case.rho, case.t)
+    b = ModelBuilder()
+    b.add_nodes(mesh.node_ids, mesh.coords)
+    b.add_block(sm.mesh_block(mesh, sec, "shell", split="groups", **case.element))
+    for sel, comps in case.supports:
+        b.fix(ids[sel(s, t)], comps)
+    m = b.build("none")
+    return modes(m.stiffness(), m.mass(), case.n_modes).frequencies_hz
+
+
+def calculix_deck(case: Case) -> str:
+    """The CalculiX input deck (S8R) of a case."""
+    ns, nt = case.ccx
+    s, t, ids = _lattice(ns, nt, case.periodic, 2)
+    xyz = case.surface(s, t)
+    nj = ids.shape[1]
+    lines = ["*HEADING", f"recalage cross-check: {case.name}", "*NODE, NSET=NALL"]
+    for (a, b_), nid in np.ndenumerate(ids):
+        if nid > 0:
+            x, y, z = xyz[a, b_]
+            lines.append(f"{nid}, {x:.12g}, {y:.12g}, {z:.12g}")
+    lines.append("*ELEMENT, TYPE=S8R, ELSET=EALL")
+    eid = 0
+    for a in range(ns):
+        for c in range(nt):
+            i0, j0 = 2 * a, 2 * c
+            J = lambda k: (j0 + k) % nj
+            corner = [ids[i0, J(0)], ids[i0 + 2, J(0)], ids[i0 + 2, J(2)], ids[i0, J(2)]]
+            mid = [ids[i0 + 1, J(0)], ids[i0 + 2, J(1)], ids[i0 + 1, J(2)], ids[i0, J(1)]]
+            if case.periodic:  # counter-clockwise about the outward normal (as the recalage mesh)
+                corner = [corner[0], corner[3], corner[2], corner[1]]
+                mid = [mid[3], mid[2], mid[1], mid[0]]
+            eid += 1
+            lines.append(", ".join(str(int(v)) for v in [eid] + corner + mid))
+    lines += ["*MATERIAL, NAME=M", "*ELASTIC", f"{case.E:.12g}, {case.nu}", "*DENSITY", f"{case.rho}",
+              "*SHELL SECTION, ELSET=EALL, MATERIAL=M", f"{case.t}", "*BOUNDARY"]
+    for sel, comps in case.supports:
+        for nid in ids[sel(s, t) & (ids > 0)]:
+            for c in comps:
+                lines.append(f"{int(nid)}, {c + 1}, {c + 1}")
+    lines += ["*STEP", "*FREQUENCY", f"{case.n_modes}", "*NODE FILE", "U", "*END STEP"]
+    return "\n".join(lines) + "\n"
+
+
+def parse_frequencies(dat_text: str) -> np.ndarray:
+    """Frequencies [Hz] (column CYCLES/TIME) of the eigenvalue table of a ccx ``job.dat``."""
+    m = re.search(r"E I G E N V A L U E\s+O U T P U T", dat_text)
+    if m is None:
+        raise ValueError("job.dat has no 'E I G E N V A L U E   O U T P U T' table")
+    out = []
+    started = False
+    for line in dat_text[m.end():].splitlines():
+        parts = line.split()
+        try:
+            nums = [float(p) for p in parts]
+        except ValueError:
+            if started:
+                break
+            continue
+        if len(nums) >= 4 and nums[0] == int(nums[0]):
+            out.append(nums[3])
+            started = True
+        elif started:
+            break
+    if not out:
+        raise ValueError("no eigenvalue rows found in job.dat")
+    return np.array(out)
+
+
+def calculix_frequencies(case: Case, workdir: str | None = None, ccx: str = "ccx") -> np.ndarray:
+    tmp = workdir or tempfile.mkdtemp(prefix="recalage-ccx-")
+    os.makedirs(tmp, exist_ok=True)
+    with open(os.path.join(tmp, "job.inp"), "w") as fh:
+        fh.write(calculix_deck(case))
+    env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "2"))
+    proc = subprocess.run([ccx, "-i", "job"], cwd=tmp, capture_output=True, text=True, env=env, timeout=900)
+    dat = os.path.join(tmp, "job.dat")
+    if proc.returncode != 0 or not os.path.exists(dat):
+        raise RuntimeError(f"ccx failed in {tmp} (exit {proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    with open(dat) as fh:
+        f = parse_frequencies(fh.read())
+    if workdir is None:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return f
+
+
+def compare(name: str, workdir: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies of recalage and of CalculiX for a case; prints the table."""
+    case = CASES[name]
+    t0 = time.perf_counter()
+    ours = recalage_frequencies(case)
+    t1 = time.perf_counter()
+    theirs = calculix_frequencies(case, None if workdir is None else os.path.join(workdir, name))
+    t2 = time.perf_counter()
+    el = case.element.get("bending", "mitc4")
+    print(f"{case.name}: recalage {el} {case.ours[0]}x{case.ours[1]} ({t1 - t0:.1f} s), "
+          f"ccx S8R {case.ccx[0]}x{case.ccx[1]} ({t2 - t1:.1f} s)")
+    print("  mode   recalage [Hz]   ccx [Hz]   diff [%]")
+    for k, (a, b) in enumerate(zip(ours, theirs)):
+        print(f"  {k + 1:4d}   {a:12.4f}   {b:10.4f}   {100 * (a / b - 1):+7.2f}")
+    return ours, theirs[: len(ours)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("cases", nargs="*", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--keep", help="directory where the decks and ccx outputs are kept")
+    args = ap.parse_args(argv)
+    if shutil.which("ccx") is None:
+        print("ccx is not on PATH (apt-get install -y calculix-ccx)")
+        return 2
+    for name in args.cases:
+        compare(name, args.keep)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

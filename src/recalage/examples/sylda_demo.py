@@ -1,0 +1,218 @@
+"""The paper's procedure on the SYLDA5-like example, with a reduced basis (``recalage demo sylda``).
+
+Steps: build the example (initial model, truth with the Table 4 corrections, test data with three
+defective channels); reduce the model on low modes plus static responses to unit loads at the
+sensors (docs/reduction.md); check the reduced against the full-order CRE at the start; sensor
+check, localisation and correction iterations on the reduced problem; check again at the end and,
+if the reduced functional has drifted beyond the tolerance, enrich the basis at the current
+parameters and continue. Prints the quality table, the defective channels, Tables 3 and 4, and
+writes ``result.json`` (the beam demo's schema plus ``planted`` and ``reduction``) and figures.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..cre.problem import CREProblem
+from ..cre.settings import CRESettings
+from ..io.atomic import atomic_open
+from ..reduction import ReducedCREProblem, adapt_basis, check_reduction, reduce
+from ..report import figures, tables
+from ..updating.localise import localise
+from ..updating.loop import UpdateSettings, update
+from .sylda import DEFAULT_DOF, sylda_example
+
+log = logging.getLogger(__name__)
+
+SCHEMA = "recalage.result/1"
+
+
+def _update_settings() -> UpdateSettings:
+    # the noise floor of 1% noise on 260 channels is a few tenths of a percent of xi_T
+    return UpdateSettings(delta=0.8, xi_0=0.5, max_iterations=8, min_progress=0.02)
+
+
+def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
+                   progress: Callable[[str], None] | None = None, quiet: bool = False,
+                   settings: UpdateSettings | None = None, cre: CRESettings | None = None,
+                   n_modes_basis: int = 20, check_tol: float = 0.01, full_check: bool = True,
+                   figures_on: bool = True, seed: int | None = None) -> dict:
+    """Run the SYLDA demo; return the content of result.json.
+
+    Parameters
+    ----------
+    dof : int
+        Target model size (28,000 by default).
+    out : path, optional
+        Directory for result.json, report.txt and figures.
+    progress : callable, optional
+        Receives one line per step (default: print to stderr unless ``quiet``).
+    settings : UpdateSettings, optional
+    cre : CRESettings, optional
+    n_modes_basis : int
+        Low modes in the reduced basis (plus the static responses to the 260 sensor loads).
+    check_tol : float
+        Relative tolerance of the reduced against the full xi_T (a-posteriori check).
+    full_check : bool
+        Run the full-order checks at the start and the end (one full-order cost each).
+    """
+    say = progress or ((lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr, flush=True)))
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    kw = {} if seed is None else {"seed": seed}
+    ex = sylda_example(dof, **kw)
+    model, data = ex.model, ex.data
+    timings["example"] = time.perf_counter() - t0
+    say(f"SYLDA-like model: {model.n_dof} DOF, {model.elements.n} elements, {len(model.substructures)} "
+        f"substructures, {len(model.parameters)} parameters, {data.sensors.n} channels, {data.n_modes} modes "
+        f"({data.frequencies_hz.min():.1f}-{data.frequencies_hz.max():.1f} Hz)")
+    cre = cre or CRESettings()
+    s = settings or _update_settings()
+
+    t = time.perf_counter()
+    red = reduce(model, data.sensors, n_modes=n_modes_basis, enrich=("sensors",))
+    timings["reduce"] = time.perf_counter() - t
+    say(f"reduced basis: {red.n_basis} vectors ({red.families}) in {timings['reduce']:.1f} s")
+    problem = ReducedCREProblem(red, data, cre)
+
+    t = time.perf_counter()
+    initial = problem.evaluate()
+    loc0 = localise(initial, delta=s.delta)
+    say(f"initial model: xi_T = {initial.xi_T:.3f} % with all {data.sensors.n} channels")
+    res = update(problem, s, check=True, progress=say)
+    timings["update"] = time.perf_counter() - t
+    checks = []
+    rounds = 0
+    final_problem = res.problem
+    if full_check:
+        t = time.perf_counter()
+        used = final_problem.data
+        c_start = check_reduction(red, used, model.values, settings=cre, norms=final_problem.G, tol=check_tol)
+        c_end = check_reduction(red, used, res.values, settings=cre, norms=final_problem.G, tol=check_tol)
+        checks = [("start", c_start), ("end", c_end)]
+        say(f"reduced vs full xi_T: start {c_start.xi_T_reduced:.4f} / {c_start.xi_T_full:.4f} % "
+            f"({100 * c_start.relative_error:.3f} %), end {c_end.xi_T_reduced:.4f} / {c_end.xi_T_full:.4f} % "
+            f"({100 * c_end.relative_error:.3f} %)")
+        while not checks[-1][1].passed and rounds < 2:
+            rounds += 1
+            say(f"reduced functional off by {100 * checks[-1][1].relative_error:.2f} % at the end: enriching the basis")
+            names = sorted({n for it in res.iterations for n in it.corrected})
+            red2, _ = adapt_basis(red, used, res.values, parameters=names, settings=cre, norms=final_problem.G,
+                                  tol=check_tol, max_rounds=1)
+            red = red2
+            p2 = ReducedCREProblem(red.with_values(res.values), used, cre, norms=final_problem.G)
+            res = update(p2, s, check=False, progress=say)
+            final_problem = res.problem
+            c = check_reduction(red, used, res.values, settings=cre, norms=final_problem.G, tol=check_tol)
+            checks.append((f"end after enrichment {rounds}", c))
+        timings["full_checks"] = time.perf_counter() - t
+
+    rep = res.sensors
+    it0 = res.iterations[0]
+    loc1 = localise(it0.result, delta=s.delta)
+    final_params = res.parameters
+    init_vals = dict(zip(model.parameter_names, model.values))
+    planted = ex.planted
+    reference = {k: v for k, v in planted["parameters"].items()}
+    parts = [tables.mode_table(initial, "Initial quality (all channels)"),
+             tables.contribution_table(initial.sensor_labels, initial.sensor_T,
+                                       "Sensor indicator over modes (eq. 20), all channels", top=15, what="sensor")]
+    if rep is not None and rep.actions:
+        lines = ["Defective channels:"]
+        for a in rep.actions:
+            fac = "" if a.to_dict()["factor"] is None else f", factor {a.factor:.4g}"
+            lines.append(f"  {'/'.join(a.sensors)}: {a.diagnosis} -> {a.action}{fac} (z = {a.z_before:.1f})")
+        parts.append("\n".join(lines))
+    else:
+        parts.append("Defective channels: none found")
+    parts.append(tables.contribution_table(loc1.labels, loc1.contributions,
+                                           "Localisation after sensor handling (eq. 15)", top=12))
+    parts.append(tables.history_table(res.iterations))
+    if final_params:
+        parts.append(tables.correction_table({n: init_vals[n] for n in final_params}, final_params, reference))
+    missed = [k for k in reference if k not in final_params]
+    if missed:
+        parts.append("Planted but not corrected: " + ", ".join(missed))
+    parts.append(f"xi_T: {it0.xi_T:.3f} % -> {res.final.xi_T:.3f} % ({res.stop_reason})")
+    if checks:
+        parts.append("Reduced vs full-order xi_T: " + "; ".join(
+            f"{name}: {c.xi_T_reduced:.4f} vs {c.xi_T_full:.4f} % ({100 * c.relative_error:.3f} %)" for name, c in checks))
+    parts.append("Timings [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
+    text = "\n\n".join(parts)
+    say(text)
+    summary = {
+        "schema": SCHEMA,
+        "name": "sylda",
+        "n_dof": model.n_dof,
+        "n_elements": model.elements.n,
+        "n_substructures": len(model.substructures),
+        "n_parameters": len(model.parameters),
+        "n_modes": data.n_modes,
+        "n_sensors": data.sensors.n,
+        "settings": {"r": cre.r, "gamma": cre.gamma, "norm": cre.norm, "norm_mass": cre.norm_mass,
+                     "norm_scale": cre.norm_scale,
+                     **{k: (list(v) if isinstance(v, tuple) else v) for k, v in s.__dict__.items()}},
+        "defective_sensors": [] if rep is None else rep.defective,
+        "sensor_actions": [] if rep is None else [a.to_dict() for a in rep.actions],
+        "sensor_indicator_initial": {k: float(v) for k, v in zip(initial.sensor_labels, initial.sensor_T)},
+        "localization_initial": loc0.to_dict(),
+        "localization": loc1.to_dict(),
+        "xi_T_all_channels": initial.xi_T,
+        "xi_T_initial": it0.xi_T,
+        "xi_T_final": res.final.xi_T,
+        "stop_reason": res.stop_reason,
+        "iterations": [it.to_dict() for it in res.iterations],
+        "parameters": {k: float(v) for k, v in final_params.items()},
+        "initial_parameters": {k: float(init_vals[k]) for k in final_params},
+        "reference": {k: float(v) for k, v in reference.items()},
+        "planted": {"defective_sensors": list(planted["defective_sensors"]),
+                    "parameters": {k: float(v) for k, v in planted["parameters"].items()},
+                    "sensor_faults": {k: float(v) for k, v in planted["sensor_faults"].items()},
+                    "rotated_pairs": planted["rotated_pairs"]},
+        "reduction": {"n_basis": red.n_basis, "families": red.families, "enrichment_rounds": rounds,
+                      "checks": [dict(c.to_dict(), at=name) for name, c in checks]},
+        "timings_s": timings,
+    }
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        with atomic_open(out / "result.json") as fh:
+            json.dump(summary, fh, indent=2)
+        with atomic_open(out / "report.txt") as fh:
+            fh.write(text + "\n")
+        if figures_on:
+            figures.bar_figure(out / "localization_initial.png", loc0.labels, loc0.contributions,
+                               title="SYLDA: localisation, all channels", xlabel="substructure",
+                               ylabel="xi_ET^2", highlight=loc0.selected)
+            figures.bar_figure(out / "sensors.png", initial.sensor_labels, initial.sensor_T,
+                               title="SYLDA: sensor indicator", xlabel="sensor", ylabel="xi_sens_T^2",
+                               highlight=summary["defective_sensors"])
+            figures.bar_figure(out / "localization.png", loc1.labels, loc1.contributions,
+                               title="SYLDA: localisation after sensor handling", xlabel="substructure",
+                               ylabel="xi_ET^2", highlight=loc1.selected)
+        say(f"wrote {out / 'result.json'}")
+    return summary
+
+
+def main(argv=None) -> int:  # pragma: no cover - convenience entry point
+    import argparse
+
+    p = argparse.ArgumentParser(description="SYLDA demo")
+    p.add_argument("--dof", type=int, default=DEFAULT_DOF)
+    p.add_argument("--out")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--no-full-check", action="store_true")
+    a = p.parse_args(argv)
+    run_sylda_demo(a.dof, a.out, quiet=a.quiet, full_check=not a.no_full_check)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
