@@ -3,7 +3,10 @@
 Prints, for a flat plate of n x n quadrilaterals (and the same cut into triangles): the time to
 compute the element pieces (``shell_quad4`` / ``shell_tria3``), to sum and scatter them into one
 sparse K, and to build the affine model with :class:`ModelBuilder` (all pieces assembled), with the
-seconds per 10k elements. Run: ``.venv/bin/python benchmarks/bench_shell_assembly.py [n]``.
+seconds per 10k elements. It also prints the "allocation floor": the time to allocate and write once
+arrays as large as the block's pieces, measured in the same run (on a virtual machine that backs
+fresh pages slowly, this floor dominates the element time).
+Run: ``.venv/bin/python benchmarks/bench_shell_assembly.py [n]``.
 """
 
 from __future__ import annotations
@@ -21,13 +24,15 @@ from recalage.fe.stack import ElementStack
 from recalage.model import ModelBuilder
 
 
-def _time(fn, repeat=3):
+def _time(fn, repeat=3, cpu=False):
+    """Best wall time (or process CPU time, robust to other processes sharing the cores)."""
+    clock = time.process_time if cpu else time.perf_counter
     best = np.inf
     out = None
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         out = fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, clock() - t)
     return best, out
 
 
@@ -45,6 +50,7 @@ def main(n: int = 70) -> None:
             fn = shell_quad4 if kind == "quad4" else shell_tria3
             for split in ("entries", "groups"):
                 t_el, blk = _time(lambda: fn(ids, conn, xyz, sec, "plate", split=split))
+                t_cpu, _ = _time(lambda: fn(ids, conn, xyz, sec, "plate", split=split), cpu=True)
                 dofs = 6 * (np.searchsorted(mesh.node_ids, conn)[:, blk.dof_node]) + blk.dof_comp
 
                 def scatter():
@@ -59,10 +65,17 @@ def main(n: int = 70) -> None:
                     return b.build("none")
 
                 t_b, model = _time(build, repeat=1)
+                sizes = [a.shape for a in list(blk.k.values()) + list(blk.m.values())]
+
+                def floor():
+                    return [np.ones(sh) for sh in sizes]
+
+                t_fl, _ = _time(floor)
                 per = 1e4 / len(conn)
                 print(f"  {label:18s} {kind} split={split:7s} {len(conn):6d} elements, {len(blk.k):2d} K pieces: "
-                      f"elements {t_el:.3f} s ({t_el * per:.3f} s/10k), element+scatter {t_el + t_sc:.3f} s "
-                      f"({(t_el + t_sc) * per:.3f} s/10k), ModelBuilder.build {t_b:.2f} s ({t_b * per:.2f} s/10k)")
+                      f"elements {t_el:.3f} s ({t_el * per:.3f} s/10k; CPU {t_cpu * per:.3f} s/10k), element+scatter {t_el + t_sc:.3f} s "
+                      f"({(t_el + t_sc) * per:.3f} s/10k), ModelBuilder.build {t_b:.2f} s ({t_b * per:.2f} s/10k); "
+                      f"allocation floor {t_fl:.3f} s, elements / floor = {t_el / t_fl:.1f}")
 
 
 if __name__ == "__main__":

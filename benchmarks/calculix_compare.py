@@ -7,6 +7,10 @@ eigenfrequencies from ``job.dat`` and prints both sets and their differences.
 
 Run: ``.venv/bin/python benchmarks/calculix_compare.py [plate|cylinder|cone ...] [--keep DIR]``
 (needs ``ccx`` on PATH: ``apt-get install -y calculix-ccx``).
+
+``--study`` instead prints the coarse-mesh errors of the element variants (MITC4, DKQ, MITC3, DKT)
+against the reference values of fe-verification.md, the numbers behind the element choice in
+docs/shells.md (no ccx needed).
 """
 
 from __future__ import annotations
@@ -188,7 +192,8 @@ def calculix_frequencies(case: Case, workdir: str | None = None, ccx: str = "ccx
     proc = subprocess.run([ccx, "-i", "job"], cwd=tmp, capture_output=True, text=True, env=env, timeout=900)
     dat = os.path.join(tmp, "job.dat")
     if proc.returncode != 0 or not os.path.exists(dat):
-        raise RuntimeError(f"ccx failed in {tmp} (exit {proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+        raise RuntimeError(f"ccx failed in {tmp} (exit {proc.returncode}):\n"
+                           f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
     with open(dat) as fh:
         f = parse_frequencies(fh.read())
     if workdir is None:
@@ -213,11 +218,82 @@ def compare(name: str, workdir: str | None = None) -> tuple[np.ndarray, np.ndarr
     return ours, theirs[: len(ours)]
 
 
+# ---------------------------------------------------------------------------- element study
+STUDY_REFS = {
+    "FV16": np.array([0.421, 1.029, 2.582, 3.306, 3.753, 6.555]),
+    "FV12": np.array([1.622, 2.360, 2.922, 4.190, 4.190, 7.356, 7.356, 7.668]),
+    "FV15": np.array([7.938, 12.835, 17.941, 19.133, 24.009, 27.922]),
+    "FV22": np.array([133.95, 201.41, 265.81, 283.68, 334.45]),
+    "SS": np.array([2.377, 5.942, 5.942, 9.507, 11.884, 11.884]),
+    "FV32": np.array([44.623, 130.03, 162.70, 246.05, 379.90, 391.44]),
+}
+
+
+def _study_case(name: str, n: int, **kw) -> np.ndarray:
+    from recalage.fe.materials import isotropic_section as iso
+
+    t = 1.0 if name == "FV22" else 0.05
+    sec = iso(200e9, 0.3, 8000, t)
+    if name == "FV32":
+        mesh = sm.tapered_plate(10.0, 5.0, 1.0, n, n // 2)
+    else:
+        mesh = sm.plate(10.0, 10.0, n, n, skew_deg=45.0 if name in ("FV15", "FV22") else 0.0)
+    edge = np.unique(np.concatenate([mesh.nodes_where(i=0), mesh.nodes_where(i=-1), mesh.nodes_where(j=0),
+                                     mesh.nodes_where(j=-1)]))
+    b = ModelBuilder()
+    b.add_nodes(mesh.node_ids, mesh.coords)
+    b.add_block(sm.mesh_block(mesh, sec, "p", split="groups", **kw))
+    ref = STUDY_REFS[name]
+    skip = 0
+    if name == "FV16":
+        b.fix(mesh.nodes_where(i=0))
+    elif name == "FV12":
+        skip = 3
+    elif name in ("FV15", "FV22"):
+        b.fix(edge)
+    elif name == "SS":
+        b.fix(edge, (2,))
+    if name == "FV32":
+        b.fix(mesh.nodes_where(i=0))
+        b.fix(mesh.node_ids, (2, 3, 4))
+    else:
+        b.fix(mesh.node_ids, (0, 1, 5))
+    m = b.build("none")
+    f = modes(m.stiffness(), m.mass(), len(ref) + skip, dense=False).frequencies_hz[skip:]
+    return 100 * (f / ref - 1)
+
+
+def study() -> None:
+    """Print the errors [%] of the element variants on the verification cases."""
+    variants = {"quad MITC4": {}, "quad DKQ": dict(bending="dkq"), "tria MITC3": dict(triangles="alternate"),
+                "tria DKT": dict(triangles="alternate", bending="dkt")}
+    rows = [("FV16", 8), ("FV16", 16), ("FV12", 16), ("SS", 8), ("SS", 16), ("FV15", 24), ("FV15", 48),
+            ("FV22", 24), ("FV32", 16), ("FV32", 32)]
+    print("errors [%] against the references of fe-verification.md (per mode), max |error|")
+    for name, n in rows:
+        for label, kw in variants.items():
+            if name == "FV22" and "DK" in label:
+                continue  # Kirchhoff elements have no transverse shear
+            if name == "FV32" and label != "quad MITC4" and "tria" not in label:
+                continue  # membrane only: the bending variant does not matter
+            e = _study_case(name, n, **kw)
+            print(f"  {name:5s} {n:2d}x{n if name != 'FV32' else n // 2:<2d} {label:11s} "
+                  + " ".join(f"{x:+6.2f}" for x in e) + f"   max {np.abs(e).max():5.2f}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("cases", nargs="*", default=list(CASES), choices=list(CASES))
+    ap.add_argument("cases", nargs="*", help=f"cases among {list(CASES)} (default all)")
     ap.add_argument("--keep", help="directory where the decks and ccx outputs are kept")
+    ap.add_argument("--study", action="store_true", help="element accuracy study (no ccx)")
     args = ap.parse_args(argv)
+    if args.study:
+        study()
+        return 0
+    bad = [c for c in args.cases if c not in CASES]
+    if bad:
+        ap.error(f"unknown case(s) {bad}; choose among {list(CASES)}")
+    args.cases = args.cases or list(CASES)
     if shutil.which("ccx") is None:
         print("ccx is not on PATH (apt-get install -y calculix-ccx)")
         return 2

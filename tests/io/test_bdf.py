@@ -223,3 +223,64 @@ def test_missing_file_and_garbage_are_input_errors(tmp_path):
     p.write_text("BEGIN BULK\nGRID,1,,abc,0.,0.\nENDDATA\n")
     with pytest.raises(InputError, match="bad.bdf"):
         read_bdf(p)
+
+
+def _free_plate(prop_lines, tri=False, n=8):
+    nid = lambda i, j: 1 + i + j * (n + 1)  # noqa: E731
+    lines = list(prop_lines) + [f"GRID,{nid(i, j)},,{i / n:.6f},{j / n:.6f},0." for j in range(n + 1)
+                                for i in range(n + 1)]
+    e = 1
+    for j in range(n):
+        for i in range(n):
+            a, b, c, d = nid(i, j), nid(i + 1, j), nid(i + 1, j + 1), nid(i, j + 1)
+            if tri:
+                lines += [f"CTRIA3,{e},1,{a},{b},{c}", f"CTRIA3,{e + 1},1,{a},{c},{d}"]
+                e += 2
+            else:
+                lines.append(f"CQUAD4,{e},1,{a},{b},{c},{d}")
+                e += 1
+    return lines
+
+
+@pytest.mark.parametrize("props,tri", [
+    (["MAT1,1,7.+10,,0.3,2700.", "PSHELL,1,1,0.005,1,,1"], False),
+    (["MAT1,1,7.+10,,0.3,2700.", "PSHELL,1,1,0.005,1,,1"], True),
+    (["MAT1,1,7.+10,,0.3,2700.", "PCOMP,1,,,,,,,,+P", "+P,1,0.0025,0.,,1,0.0025,0."], False),
+    (["MAT8,2,7.+10,7.+10,0.3,2.6923077+10,2.6923077+10,2.6923077+10,2700.", "PSHELL,1,2,0.005,2,,2"], False),
+], ids=["pshell-quad", "pshell-tria", "pcomp", "mat8"])
+def test_free_square_plate_matches_leissa(tmp_path, props, tri):
+    pytest.importorskip("recalage.fe.shell_quad4")
+    r = read_bdf(write_deck(tmp_path, _free_plate(props, tri)))
+    f = modes(r.model.stiffness(), r.model.mass(), 7, dense=False).frequencies_hz
+    assert np.all(f[:6] < 1e-2 * f[6])  # six rigid-body modes, no spurious drilling mode
+    D = 7e10 * 0.005**3 / 12 / (1 - 0.3**2)
+    leissa = 13.49 / (2 * np.pi) * np.sqrt(D / (2700 * 0.005))  # first free-free mode, nu = 0.3
+    assert f[6] == pytest.approx(leissa, rel=0.03)  # 8 x 8 mesh, lumped mass
+
+
+def test_grid_positions_follow_their_cp_systems(tmp_path):
+    lines = ["CORD2C,5,,1.,0.,0.,1.,0.,1.,+C", "+C,2.,0.,0.", "CORD2S,6,,0.,0.,0.,0.,0.,1.,+S", "+S,1.,0.,0.",
+             "GRID,1,5,2.,90.,0.5", "GRID,2,6,2.,90.,90.", "GRID,3,,0.,0.,0.",
+             "CELAS2,1,10.,1,1,3,1", "CELAS2,2,10.,2,1,3,1", "CONM2,3,1,,1.", "CONM2,4,2,,1.", "SPC1,1,123456,3"]
+    r = read_bdf(write_deck(tmp_path, lines))
+    np.testing.assert_allclose(r.node_xyz[:2], [[1.0, 2.0, 0.5], [0.0, 2.0, 0.0]], atol=1e-12)
+
+
+def test_cbar_g0_orientation_and_offsets(tmp_path):
+    base = ["MAT1,1,2.1+11,,0.3,7800.", "PBAR,1,1,1.-4,1.-9,4.-9,3.-9", "GRID,99,,0.,5.,0."]
+    base += [f"GRID,{i + 1},,{0.1 * i:.4f},0.,0." for i in range(11)] + ["SPC1,1,123456,1"]
+    vec = [f"CBAR,{i + 1},1,{i + 1},{i + 2},0.,1.,0." for i in range(10)]
+    g0 = [f"CBAR,{i + 1},1,{i + 1},{i + 2},99" for i in range(10)]
+    f_vec = (lambda r: modes(r.model.stiffness(), r.model.mass(), 4).frequencies_hz)(
+        read_bdf(write_deck(tmp_path, base + vec, "v.bdf")))
+    f_g0 = (lambda r: modes(r.model.stiffness(), r.model.mass(), 4).frequencies_hz)(
+        read_bdf(write_deck(tmp_path, base + g0, "g.bdf")))
+    np.testing.assert_allclose(f_g0, f_vec, rtol=1e-10)
+    # I1 = 1e-9 bends in the plane of v (x-y), I2 = 4e-9 in x-z: the lowest mode is in x-y
+    ratio = f_vec[1] / f_vec[0]
+    assert ratio == pytest.approx(2.0, rel=1e-6)
+    # a rigid offset along the axis at the tip lengthens the lever: frequencies drop
+    off = vec[:-1] + ["CBAR,10,1,10,11,0.,1.,0.,,+W", "+W,,,,,,0.05,0.,0."]  # W1B = 0.05
+    f_off = (lambda r: modes(r.model.stiffness(), r.model.mass(), 4).frequencies_hz)(
+        read_bdf(write_deck(tmp_path, base + off, "o.bdf")))
+    assert np.all(f_off[:2] < f_vec[:2])

@@ -53,13 +53,32 @@ DECK_TEXT = (DATA / "nastran" / "beam_modes" / "beam_modes.dat").read_text().rep
     "INCLUDE 'cbar_cbeam.blk'", (DATA / "nastran" / "beam_modes" / "cbar_cbeam.blk").read_text())
 
 
+MIXED_DECK = "\n".join([
+    "SOL 103", "CEND", "SPC = 1", "BEGIN BULK", "PARAM,COUPMASS,1", "PARAM,WTMASS,0.5",
+    "CORD2C,5,,0.,0.,0.,0.,0.,1.,+C", "+C,1.,0.,0.", "MAT1,1,7.+10,,0.3,2700.", "MAT8,2,1.+11,1.+10,0.3,5.+9,,,1600.",
+    "PSHELL,1,1,0.005,1,,1", "PCOMP,2,,,,,,,,+P", "+P,2,0.001,0.,,2,0.001,90.", "PBAR,3,1,1.-4,1.-9,2.-9,3.-9",
+    "GRID,1,,0.,0.,0.", "GRID,2,,1.,0.,0.,5", "GRID,3,,1.,1.,0.", "GRID,4,,0.,1.,0.", "GRID,5,,2.,0.,0.",
+    "GRID,6,,2.,1.,0.", "CQUAD4,1,1,1,2,3,4", "CTRIA3,2,2,2,5,6", "CTRIA3,3,2,2,6,3", "CBAR,4,3,4,1,0.,0.,1.",
+    "PELAS,7,1000.", "CELAS1,5,7,5,3", "PBUSH,8,K,1.+4,1.+4,1.+4", "CBUSH,6,8,6,,,,,0", "CONM2,7,3,,1.5",
+    "RBE2,8,4,123456,1", "SPC1,1,123456,1", "ENDDATA", ""])
+
+
 @FUZZ
-@given(st.lists(edit, min_size=1, max_size=4))
-def test_mutated_nastran_deck_raises_only_input_errors(edits):
+@given(st.sampled_from([DECK_TEXT, MIXED_DECK]), st.lists(edit, min_size=1, max_size=4))
+def test_mutated_nastran_deck_raises_only_input_errors(text, edits):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "deck.dat"
-        p.write_text(mutate(DECK_TEXT, edits))
+        p.write_text(mutate(text, edits))
         _check(read_bdf, p)
+
+
+def test_mixed_fuzz_deck_is_valid():
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "deck.dat"
+        p.write_text(MIXED_DECK)
+        r = read_bdf(p)
+    assert set(r.model.substructures) == {"PSHELL 1", "PCOMP 2", "PBAR 3", "PELAS 7", "PBUSH 8", "CONM2"}
+    assert r.conventions["wtmass"] == 0.5 and not r.conventions["lumped"]
 
 
 UFF_TEXTS = [(DATA / "uff" / n).read_text() for n in

@@ -136,3 +136,76 @@ def test_csv_test_source_with_sensor_table_and_units(tmp_path):
     (d / "sensors.csv").write_text("label,node,direction\na,2,+Q\n")
     with pytest.raises(InputError, match=r"sensors.csv, line 2: direction '\+Q'"):
         load_study(p)
+
+
+def test_documented_complete_example_uses_only_valid_keys():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from recalage.io.study import check_keys
+
+    doc = Path(__file__).resolve().parents[2] / "docs" / "study-file.md"
+    block = re.search(r"```toml\n(.*?)```", doc.read_text(), re.S).group(1)
+    parsed = tomllib.loads(block)
+    check_keys(parsed, doc)
+    assert {"model", "test", "sensors", "parameters", "settings", "outputs"} <= set(parsed)
+    parsed["settings"]["gama"] = 0.5
+    with pytest.raises(InputError, match="did you mean 'gamma'"):
+        check_keys(parsed, doc)
+
+
+def test_test_file_length_unit_from_dataset_164_must_match(tmp_path):
+    import pyuff
+
+    p, _ = _deck_study(tmp_path)
+    uff = p.parent / "test" / "modes.uff"
+    body = uff.read_text()
+    d = pyuff.prepare_164(units_code=5, units_description="mm", temp_mode=1, length=0.001, force=1.0, temp=1.0,
+                          temp_offset=273.15)
+    pyuff.UFF(str(uff)).write_sets([d], mode="overwrite")
+    uff.write_text(uff.read_text() + body)
+    with pytest.raises(InputError, match=r"units do not match: the test file's dataset 164 gives lengths in units "
+                                         r"of 0.001 m, but test.length_unit = 'm'"):
+        load_study(p)
+
+
+def test_matrix_model_study_with_measured_dof_indices(tmp_path):
+    import scipy.io
+    import scipy.sparse as sp
+
+    from recalage.examples.beam import beam_initial
+
+    m = beam_initial()
+    d = tmp_path / "mat"
+    d.mkdir()
+    scipy.io.savemat(d / "pieces.mat", {f"K{s}": sum(p.matrix for p in m.k_pieces if p.substructure == i)
+                                        for i, s in enumerate(m.substructures)})
+    sp.save_npz(d / "M.npz", sp.csr_matrix(m.mass()))
+    lab = m.dofmap.free_labels()
+    (d / "dofs.csv").write_text("node,component\n" + "".join(f"{n},{c + 1}\n" for n, c in lab))
+    md = modes(m.stiffness(), m.mass(), 3, dense=False)
+    idx = np.arange(6, 180, 8)  # 0-based free DOFs; written 1-based as MATLAB users do
+    np.savetxt(d / "f.csv", md.frequencies_hz)
+    np.savetxt(d / "shapes.csv", md.shapes[idx], delimiter=",")
+    ks = "\n".join(f'"{s}" = "pieces.mat:K{s}"' for s in m.substructures)
+    (d / "study.toml").write_text(f"""
+[model]
+source = "matrices"
+m = "M.npz"
+dof_labels = "dofs.csv"
+[model.k]
+{ks}
+
+[test]
+source = "csv"
+frequencies = "f.csv"
+shapes = "shapes.csv"
+dofs = {list(int(i) + 1 for i in idx)}
+""")
+    st = load_study(d / "study.toml")
+    assert st.model.parameter_names == [f"K_{s}" for s in m.substructures]
+    np.testing.assert_array_equal(st.data.sensors.nodes, lab[idx, 0])
+    np.testing.assert_allclose(st.data.sensors.observation(st.model.dofmap) @
+                               modes(st.model.stiffness(), st.model.mass(), 3, dense=False).shapes,
+                               md.shapes[idx], rtol=1e-8, atol=1e-10)

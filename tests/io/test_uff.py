@@ -157,3 +157,82 @@ def test_nan_and_empty_modes_are_input_errors(tmp_path):
         read_uff(tmp_path / "empty.uff")
     with pytest.raises(InputError, match="does not exist"):
         read_uff(tmp_path / "nope.uff")
+
+
+def test_frf_dataset_58_is_read_into_arrays(tmp_path):
+    import pyuff
+
+    f = 1.0 + 2.0 * np.arange(50)
+    h = 1.0 / (40.0**2 - f**2 + 2j * 0.02 * 40.0 * f)
+    d = pyuff.prepare_58(func_type=4, rsp_node=7, rsp_dir=3, ref_node=1, ref_dir=3, ord_data_type=6,
+                         num_pts=f.size, abscissa_spacing=1, abscissa_min=f[0], abscissa_inc=f[1] - f[0],
+                         data=h, x=f, id1="H 7+Z / 1+Z", rsp_ent_name="pt", ref_ent_name="pt",
+                         abscissa_spec_data_type=18, ordinate_spec_data_type=12, orddenom_spec_data_type=13,
+                         z_axis_spec_data_type=0, abscissa_len_unit_exp=0, abscissa_force_unit_exp=0,
+                         abscissa_temp_unit_exp=0, ordinate_len_unit_exp=0, ordinate_force_unit_exp=0,
+                         ordinate_temp_unit_exp=0, orddenom_len_unit_exp=0, orddenom_force_unit_exp=0,
+                         orddenom_temp_unit_exp=0, z_axis_len_unit_exp=0, z_axis_force_unit_exp=0,
+                         z_axis_temp_unit_exp=0, abscissa_axis_units_lab="Hz", ordinate_axis_units_lab="m/s2",
+                         orddenom_axis_units_lab="N", z_axis_axis_units_lab="", z_axis_value=0.0, ver_num=0,
+                         load_case_id=0)
+    pyuff.UFF(str(tmp_path / "frf.uff")).write_sets([d], mode="overwrite")
+    (fn,) = read_uff(tmp_path / "frf.uff").functions
+    assert (fn.func_type, fn.response_node, fn.response_dir, fn.reference_node) == (4, 7, 3, 1)
+    np.testing.assert_allclose(fn.x, f, rtol=1e-9)
+    np.testing.assert_allclose(fn.data, h, rtol=1e-9)
+
+
+def test_channels_follow_the_test_displacement_systems(tmp_path):
+    """A node measured in a local system rotated 90 deg about Z: its local +X reads the FE +Y motion."""
+    m, data = _beam_data()
+    src = write_uff(tmp_path / "a.uff", data, model=m).read_text()
+    blocks = src.split("    -1\n")
+    # coordinate system 7: origin 0, X axis along global +Y, XZ plane containing global +Z
+    cs = ("    -1\n    18\n         7         0         0         1         1\nCS7\n"
+          "  0.00000e+00  0.00000e+00  0.00000e+00  0.00000e+00  1.00000e+00  0.00000e+00\n"
+          "  0.00000e+00  0.00000e+00  1.00000e+00\n    -1\n")
+    text = cs + src
+    lines = text.splitlines(keepends=True)
+    # node 4 uses system 7 for its displacements; its mode values move from Y to local X
+    for i, ln in enumerate(lines):
+        if ln.startswith("         4         0         0"):
+            lines[i] = "         4         0         7" + ln[30:]
+    out, k = [], 0
+    while k < len(lines):
+        out.append(lines[k])
+        if lines[k].strip() == "4" and k + 1 < len(lines):
+            v = lines[k + 1]
+            f = [v[j: j + 13] for j in range(0, 39, 13)]
+            out.append(f[1] + f[0] + f[2] + "\n")  # (x, y, z) -> (y, x, z): value on local X
+            k += 2
+            continue
+        k += 1
+    (tmp_path / "cs.uff").write_text("".join(out))
+    assert blocks  # the writer produced datasets
+    back = modal_data_from_uff(tmp_path / "cs.uff", m)
+    i = list(back.sensors.labels).index("4:X")
+    np.testing.assert_allclose(back.sensors.directions[i], [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(back.shapes[i], data.shapes[0], rtol=1e-5)
+
+
+def test_uff_round_trip_on_a_deck_with_cylindrical_displacement_systems(tmp_path):
+    from io_helpers import write_deck
+
+    from recalage.io.bdf import read_bdf
+
+    lines = ["MAT1,1,2.1+11,,0.3,7800.", "PBAR,1,1,1.-4,1.-9,2.-9,3.-9", "CORD2C,5,,0.,0.,0.,0.,0.,1.,+C",
+             "+C,1.,0.,0.", "SPC1,1,123456,1", "CONM2,100,11,,0.5"]
+    lines += [f"GRID,{i + 1},,{0.1 * i * 0.6:.6f},{0.1 * i * 0.8:.6f},0.,{5 if i % 2 else 0}" for i in range(11)]
+    lines += [f"CBAR,{i + 1},1,{i + 1},{i + 2},0.,0.,1.,BGG" for i in range(10)]
+    deck = read_bdf(write_deck(tmp_path, lines))
+    md = modes(deck.model.stiffness(), deck.model.mass(), 3)
+    nodes = np.arange(2, 12)
+    # sensors along basic Z and along basic (-0.8, 0.6, 0), expressed in each grid's CD axes
+    F = deck.node_frames[deck.model.dofmap.node_index(np.r_[nodes, nodes])]
+    d_basic = np.r_[np.tile([0, 0, 1.0], (10, 1)), np.tile([-0.8, 0.6, 0.0], (10, 1))]
+    sens = Sensors(np.array([f"s{i}" for i in range(20)]), np.r_[nodes, nodes], np.einsum("sji,sj->si", F, d_basic))
+    data = ModalData(md.frequencies_hz, sens.observation(deck.model.dofmap) @ md.shapes, sens)
+    p = write_uff(tmp_path / "m.uff", data, model=deck)
+    back = modal_data_from_uff(p, deck, channels=[(int(n), d) for n, d in zip(sens.nodes, d_basic)])
+    np.testing.assert_allclose(back.shapes, data.shapes, atol=1e-5 * np.abs(data.shapes).max())
+    np.testing.assert_allclose(back.sensors.directions, sens.directions, atol=1e-12)

@@ -6,7 +6,7 @@ import meshio
 import numpy as np
 import pytest
 
-from io_helpers import DATA, write_deck
+from io_helpers import write_deck
 from recalage.errors import InputError
 from recalage.fe import modes
 from recalage.io.atomic import atomic_open, write_text

@@ -15,10 +15,10 @@ P = dict(E1=140e9, E2=10e9, nu12=0.3, G12=5e9, G1z=5e9, G2z=3e9, rho=1600.0, t=0
 MESH = sm.plate(1.0, 0.8, 3, 2)
 
 
-def _model(section, specs, *, triangles=None, beam=False):
+def _model(section, specs, *, triangles=None, beam=False, split="entries"):
     b = ModelBuilder()
     b.add_nodes(MESH.node_ids, MESH.coords)
-    b.add_block(sm.mesh_block(MESH, section, "skin", triangles=triangles))
+    b.add_block(sm.mesh_block(MESH, section, "skin", triangles=triangles, split=split))
     if beam:  # a stiffener along the free edge, in another substructure
         edge = MESH.nodes_where(i=-1)
         conn = np.column_stack([edge[:-1], edge[1:]])
@@ -138,3 +138,14 @@ def test_unknown_substructure_and_free_key_are_named():
         _model(orthotropic_section(**P), [orthotropic_parameters("skn", **P)])
     with pytest.raises(InputError, match="free key 'E3'"):
         orthotropic_parameters("skin", **P, free=("E3",))
+
+
+def test_thickness_acts_on_family_pieces_but_a_modulus_needs_entry_pieces():
+    sec = orthotropic_section(**P)
+    m = _model(sec, [orthotropic_parameters("skin", **P, free=("t",))], split="groups")
+    m2 = _model(orthotropic_section(**dict(P, t=0.012)), "none", split="groups")
+    K = m.stiffness([0.012])
+    assert abs(K - m2.stiffness()).max() <= 1e-12 * abs(K).max()
+    _fd_check(m, 0)
+    with pytest.raises(InputError, match="split='entries'"):
+        _model(sec, [orthotropic_parameters("skin", **P, free=("E1",))], split="groups")

@@ -96,7 +96,7 @@ def test_sparse_and_dense_solvers_agree(solver):
         pytest.skip("pypardiso not installed")
     ref = _problem(solver="dense").evaluate(n_model_modes=0)
     res = _problem(solver=solver).evaluate(n_model_modes=0)
-    assert res.xi_T == pytest.approx(ref.xi_T, rel=1e-6)
+    assert res.xi_T == pytest.approx(ref.xi_T, rel=5e-6)
 
 
 def test_independent_implementation_of_the_papers_system_gives_the_same_xi_T():

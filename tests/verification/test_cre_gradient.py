@@ -20,7 +20,7 @@ def _fd(problem, v0, i, rel=2e-3):
 
 
 @pytest.mark.parametrize("settings", [CRESettings(solver="dense"), CRESettings(r=0.2, gamma=0.3, solver="dense"),
-                                      CRESettings(norm="stiffness", solver="dense"),
+                                      CRESettings(norm="stiffness", norm_scale=1.0, solver="dense"),
                                       CRESettings(solver="superlu")], ids=["default", "r0.2-g0.3", "stiffness", "superlu"])
 def test_gradient_matches_finite_differences(settings):
     model = beam_initial(0.3)

@@ -122,3 +122,27 @@ def test_free_ring_stiffened_cylinder_has_six_rigid_modes_and_its_total_mass():
     ring_len = 3 * 32 * 2 * R_CYL * np.sin(np.pi / 32)
     m_shell = sum(CYL.rho_t * 0.5 * np.linalg.norm(np.cross(q[2] - q[0], q[3] - q[1])) for q in mesh.quad_coords())
     assert u @ (model.mass() @ u) == pytest.approx(m_shell + RHO * A * ring_len + 25.0, rel=1e-10)
+
+
+def _ring_stiffened(n_ax, n_c):
+    mesh, b = _cylinder(n_ax, n_c)
+    A, I = 4e-4, 2e-8
+    for k, i in enumerate((n_ax // 2, n_ax)):  # rings at mid-length and at the free end
+        ring = mesh.nodes_where(i=i)
+        conn = np.column_stack([ring, np.roll(ring, -1)])
+        xyz = b.coordinates(conn)
+        b.add_block(frame3d(1000 * (k + 1) + np.arange(len(conn)), conn, xyz, xyz.mean(axis=1) * [1, 1, 0], E=E,
+                            G=E / 2.6, A=A, Iy=I, Iz=I, J=2 * I, rho=RHO, group="rings"))
+    b.fix(mesh.nodes_where(i=0))
+    f = _freqs(b, 4)[0].frequencies_hz
+    np.testing.assert_allclose(f[0::2], f[1::2], rtol=1e-6)  # cos / sin pairs
+    return f[0::2]
+
+
+def test_ring_stiffened_cylinder_frequencies_converge_with_the_mesh():
+    # clamped cylinder with two ring beams: the two lowest mode pairs on three meshes
+    f1, f2, f3 = _ring_stiffened(6, 24), _ring_stiffened(12, 48), _ring_stiffened(24, 96)
+    assert np.all(f3 < f2) and np.all(f2 < f1)  # from above
+    d12, d23 = f1 / f2 - 1, f2 / f3 - 1
+    assert np.all(d23 < d12 / 2)
+    assert np.all(d23 < 0.01)

@@ -29,7 +29,9 @@ class CRESettings:
         equally among the sensors of that direction; the lumped mass of the nodes nearest each
         sensor; or the mass statically condensed on the sensors (Guyan).
     norm_scale : float
-        Multiplies G (only the product c G matters).
+        Multiplies G (only the product c G matters). Default 0.1: with the kinetic norm and
+        r = 0.5 it won detection, localisation and identification on the beam at 0.5, 1 and 3 %
+        noise (docs/measurement-norm.md).
     form : {"saddle", "schur"}
         Symmetric 2n saddle-point system (default) or the n x n Schur complement on U.
     solver : str
@@ -45,7 +47,7 @@ class CRESettings:
     gamma: float = 0.5
     norm: str = "kinetic"
     norm_mass: str = "uniform"
-    norm_scale: float = 1.0
+    norm_scale: float = 0.1
     form: str = "saddle"
     solver: str = "auto"
     noise_level: float | None = None

@@ -175,7 +175,8 @@ def _rings(target_dof: int):
     # nodes ~ n_circ * (total / h + 1), h = 2 pi 2.3 / n_circ  => n_circ^2 * total / (2 pi 2.3) ~ dof / 6
     n_circ = int(np.sqrt(target_dof / 6 * 2 * np.pi * 2.3 / total))
     n_circ = max(16, 16 * int(round(n_circ / 16)))
-    h = 2 * np.pi * 2.3 / n_circ
+    rows = max(target_dof / 6 / n_circ - 1, 1.0)  # axial density adjusts to the target
+    h = total / rows
     z, r, seg, groups = [SEGMENTS[0][2]], [SEGMENTS[0][4]], [SEGMENTS[0][0]], []
     for (name, kind, z0, z1, r0, r1, subs), L in zip(SEGMENTS, lengths):
         n_ax = max(len(subs), int(round(L / h)), 1)
@@ -212,28 +213,38 @@ def _specs(model_groups: dict) -> list[ParameterSpec]:
     return specs
 
 
+def sylda_mesh(dof: int = DEFAULT_DOF) -> SyldaMesh:
+    """The mesh description (rings, beam nodes) for a target DOF count, without elements."""
+    if not isinstance(dof, (int, np.integer)) or dof < 1000:
+        raise InputError(f"SYLDA size 'dof' must be an integer >= 1000, got {dof!r}")
+    n_circ, ring_z, ring_r, ring_seg, _ = _rings(int(dof))
+    n_rings = ring_z.size
+    master = n_rings * n_circ + 1
+    top = n_rings - 1
+    interior = master + 1 + np.arange(CUH_BEAM_SEGMENTS - 1)
+    return SyldaMesh(n_circ, ring_z, ring_r, ring_seg,
+                     np.concatenate([[top * n_circ + n_circ // 2 + 1], interior, [top * n_circ + 1]]), master)
+
+
 def _build(target_dof: int, lumped: bool = False):
     """ModelBuilder, the mesh description and the substructure list."""
-    if not isinstance(target_dof, (int, np.integer)) or target_dof < 1000:
-        raise InputError(f"SYLDA size 'dof' must be an integer >= 1000, got {target_dof!r}")
-    n_circ, ring_z, ring_r, ring_seg, row_group = _rings(int(target_dof))
-    n_rings = ring_z.size
+    mesh = sylda_mesh(target_dof)
+    _, ring_z, ring_r, ring_seg, row_group = _rings(int(target_dof))
+    n_circ, n_rings = mesh.n_circ, ring_z.size
     th = 2 * np.pi * np.arange(n_circ) / n_circ
     b = ModelBuilder(f"sylda-{target_dof}")
     ids = np.arange(n_rings * n_circ) + 1
     xyz = np.column_stack([np.repeat(ring_r, n_circ) * np.tile(np.cos(th), n_rings),
                            np.repeat(ring_r, n_circ) * np.tile(np.sin(th), n_rings), np.repeat(ring_z, n_circ)])
     b.add_nodes(ids, xyz)
-    master = int(ids[-1] + 1)
+    master = mesh.master
     b.add_nodes([master], [[0.0, 0.0, 0.0]])
-    # CUH top beam along x: ring nodes at theta = 0 and pi, interior nodes new
+    # CUH top beam along x: ring nodes at theta = pi and 0, interior nodes new
     top = n_rings - 1
     n_b = CUH_BEAM_SEGMENTS
-    interior = master + 1 + np.arange(n_b - 1)
+    interior = mesh.beam_nodes[1:-1]
     xs = np.linspace(-ring_r[top], ring_r[top], n_b + 1)
     b.add_nodes(interior, np.column_stack([xs[1:-1], np.zeros(n_b - 1), np.full(n_b - 1, ring_z[top])]))
-    mesh = SyldaMesh(n_circ, ring_z, ring_r, ring_seg,
-                     np.concatenate([[top * n_circ + n_circ // 2 + 1], interior, [top * n_circ + 1]]), master)
     cuh_rows = [k for k in range(n_rings - 1) if row_group[k] == "CUH_plates"]
     cuh_area = sum(np.pi * (ring_r[k] + ring_r[k + 1]) * np.hypot(ring_z[k + 1] - ring_z[k], ring_r[k + 1] - ring_r[k])
                    for k in cuh_rows)

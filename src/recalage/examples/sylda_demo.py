@@ -11,6 +11,7 @@ writes ``result.json`` (the beam demo's schema plus ``planted`` and ``reduction`
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import sys
@@ -23,10 +24,11 @@ import numpy as np
 from ..cre.problem import CREProblem
 from ..cre.settings import CRESettings
 from ..io.atomic import atomic_open
-from ..reduction import ReducedCREProblem, adapt_basis, check_reduction, reduce
+from ..reduction import ReducedCREProblem, check_reduction, reduce
 from ..report import figures, tables
 from ..updating.localise import localise
-from ..updating.loop import UpdateSettings, update
+from ..updating.correct import correct
+from ..updating.loop import Iteration, UpdateResult, UpdateSettings, update
 from .sylda import DEFAULT_DOF, sylda_example
 
 log = logging.getLogger(__name__)
@@ -34,9 +36,75 @@ log = logging.getLogger(__name__)
 SCHEMA = "recalage.result/1"
 
 
-def _update_settings() -> UpdateSettings:
-    # the noise floor of 1% noise on 260 channels is a few tenths of a percent of xi_T
-    return UpdateSettings(delta=0.8, xi_0=0.5, max_iterations=8, min_progress=0.02)
+def _update_settings(model) -> UpdateSettings:
+    # with 1% noise on 260 channels the truth itself has xi_T of about 1.5 %: stop near it.
+    # Only stiffness parameters are corrected, as in the paper's Table 4.
+    stiff = tuple(n for n in model.parameter_names if not n.startswith("M_"))
+    return UpdateSettings(delta=0.8, xi_0=1.6, max_iterations=8, min_progress=0.02, parameters=stiff)
+
+
+def reduced_update(problem: ReducedCREProblem, settings: UpdateSettings, *, n_modes_basis: int = 20,
+                   n_parameter_modes: int = 12, check: bool = True,
+                   progress: Callable[[str], None] | None = None) -> tuple[UpdateResult, int, list]:
+    """The paper's loop on a reduced problem whose basis follows the parameters.
+
+    Sensor check and iteration 0 come from :func:`recalage.updating.update`; then each iteration
+    localises (eq. 17), rebuilds the basis at the current parameters enriched with the responses
+    to the pieces of the selected parameters (K^-1 dK/dk_p Phi, so the reduced functional stays
+    valid over the correction step), corrects (:func:`recalage.updating.correct`), and evaluates
+    the corrected model on a basis rebuilt there.
+
+    Returns
+    -------
+    result : UpdateResult
+    n_evaluations : int
+        Cost-and-gradient evaluations of all the corrections.
+    bases : list of int
+        Basis size used by each correction.
+    """
+    say = progress or (lambda m: None)
+    s = settings
+    first = update(problem, dataclasses.replace(s, max_iterations=0), check=check, progress=say)
+    cur = first.problem
+    data, G, full = cur.data, cur.G, cur.model.full
+    its = list(first.iterations)
+    res = its[0].result
+    values = first.values.copy()
+    names = full.parameter_names
+    n_eval, bases = 0, [cur.model.n_basis]
+    reason = "max iterations"
+    for k in range(1, s.max_iterations + 1):
+        if res.xi_T <= s.xi_0:
+            reason = "converged"
+            break
+        loc = localise(res, delta=s.delta, include=s.include, exclude=s.exclude)
+        free = [n for n in full.parameters_of(loc.selected) if s.parameters is None or n in s.parameters]
+        if not free:
+            reason = "nothing to correct"
+            break
+        say(f"iteration {k}: selected {', '.join(loc.selected)}; correcting {', '.join(free)}")
+        red = reduce(full.with_values(values), data.sensors, n_modes=n_modes_basis, enrich=("sensors", "parameters"),
+                     parameters=free, n_parameter_modes=n_parameter_modes)
+        p = ReducedCREProblem(red, data, cur.settings, norms=G)
+        bases.append(red.n_basis)
+        cor = correct(p, free, values, method=s.method)
+        n_eval += cor.n_evaluations
+        red_new = reduce(full.with_values(cor.values), data.sensors, n_modes=n_modes_basis)
+        p_new = ReducedCREProblem(red_new, data, cur.settings, norms=G)
+        new = p_new.evaluate(cor.values)
+        if new.xi_T > res.xi_T * (1 - s.min_progress):
+            if new.xi_T < res.xi_T:
+                values, res, cur = cor.values, new, p_new
+                its.append(Iteration(k, loc.selected, tuple(free), dict(zip(names, values)), res, loc, cor))
+            reason = "no progress"
+            say(f"iteration {k}: xi_T = {new.xi_T:.3f} % (no significant progress, stop)")
+            break
+        values, res, cur = cor.values, new, p_new
+        its.append(Iteration(k, loc.selected, tuple(free), dict(zip(names, values)), res, loc, cor))
+        say(f"iteration {k}: xi_T = {res.xi_T:.3f} % (basis {red.n_basis} for the correction)")
+    else:
+        reason = "converged" if res.xi_T <= s.xi_0 else "max iterations"
+    return UpdateResult(tuple(its), first.sensors, reason, values, cur), n_eval, bases
 
 
 def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
@@ -74,7 +142,7 @@ def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
         f"substructures, {len(model.parameters)} parameters, {data.sensors.n} channels, {data.n_modes} modes "
         f"({data.frequencies_hz.min():.1f}-{data.frequencies_hz.max():.1f} Hz)")
     cre = cre or CRESettings()
-    s = settings or _update_settings()
+    s = settings or _update_settings(model)
 
     t = time.perf_counter()
     red = reduce(model, data.sensors, n_modes=n_modes_basis, enrich=("sensors",))
@@ -86,35 +154,25 @@ def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
     initial = problem.evaluate()
     loc0 = localise(initial, delta=s.delta)
     say(f"initial model: xi_T = {initial.xi_T:.3f} % with all {data.sensors.n} channels")
-    res = update(problem, s, check=True, progress=say)
+    res, n_eval, bases = reduced_update(problem, s, n_modes_basis=n_modes_basis, progress=say)
+    rep = res.sensors
     timings["update"] = time.perf_counter() - t
     checks = []
-    rounds = 0
     final_problem = res.problem
     if full_check:
         t = time.perf_counter()
         used = final_problem.data
         c_start = check_reduction(red, used, model.values, settings=cre, norms=final_problem.G, tol=check_tol)
-        c_end = check_reduction(red, used, res.values, settings=cre, norms=final_problem.G, tol=check_tol)
+        c_end = check_reduction(final_problem.model, used, res.values, settings=cre, norms=final_problem.G,
+                                tol=check_tol)
         checks = [("start", c_start), ("end", c_end)]
         say(f"reduced vs full xi_T: start {c_start.xi_T_reduced:.4f} / {c_start.xi_T_full:.4f} % "
             f"({100 * c_start.relative_error:.3f} %), end {c_end.xi_T_reduced:.4f} / {c_end.xi_T_full:.4f} % "
             f"({100 * c_end.relative_error:.3f} %)")
-        while not checks[-1][1].passed and rounds < 2:
-            rounds += 1
-            say(f"reduced functional off by {100 * checks[-1][1].relative_error:.2f} % at the end: enriching the basis")
-            names = sorted({n for it in res.iterations for n in it.corrected})
-            red2, _ = adapt_basis(red, used, res.values, parameters=names, settings=cre, norms=final_problem.G,
-                                  tol=check_tol, max_rounds=1)
-            red = red2
-            p2 = ReducedCREProblem(red.with_values(res.values), used, cre, norms=final_problem.G)
-            res = update(p2, s, check=False, progress=say)
-            final_problem = res.problem
-            c = check_reduction(red, used, res.values, settings=cre, norms=final_problem.G, tol=check_tol)
-            checks.append((f"end after enrichment {rounds}", c))
         timings["full_checks"] = time.perf_counter() - t
+    red = final_problem.model
+    rounds = len(bases) - 1
 
-    rep = res.sensors
     it0 = res.iterations[0]
     loc1 = localise(it0.result, delta=s.delta)
     final_params = res.parameters
@@ -176,7 +234,9 @@ def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
                     "parameters": {k: float(v) for k, v in planted["parameters"].items()},
                     "sensor_faults": {k: float(v) for k, v in planted["sensor_faults"].items()},
                     "rotated_pairs": planted["rotated_pairs"]},
-        "reduction": {"n_basis": red.n_basis, "families": red.families, "enrichment_rounds": rounds,
+        "n_cost_evaluations": n_eval,
+        "reduction": {"n_basis": red.n_basis, "families": red.families, "bases_per_iteration": bases,
+                      "rebuilds": rounds,
                       "checks": [dict(c.to_dict(), at=name) for name, c in checks]},
         "timings_s": timings,
     }

@@ -15,3 +15,12 @@ __all__ = [
     "COMPONENT_NAMES", "DofMap", "ElementBlock", "ElementStack", "Modes", "RigidLink", "beam2d",
     "default_solver", "factorize", "frame3d", "ground_springs", "modes", "node_springs", "point_masses",
 ]
+
+# shell elements and sections (issue 5)
+from .materials import (OrthotropicMaterial, Ply, ShellSection, isotropic_section, laminate_section,  # noqa: E402
+                        orthotropic_section)
+from .shell_quad4 import shell_quad4  # noqa: E402
+from .shell_tria3 import shell_tria3  # noqa: E402
+
+__all__ += ["OrthotropicMaterial", "Ply", "ShellSection", "isotropic_section", "laminate_section",
+            "orthotropic_section", "shell_quad4", "shell_tria3"]

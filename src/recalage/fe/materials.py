@@ -102,7 +102,8 @@ class Ply:
 
     def __post_init__(self):
         if not np.isfinite(self.thickness) or self.thickness <= 0:
-            raise InputError(f"ply of material '{self.material.name}': thickness must be positive, got {self.thickness}")
+            raise InputError(f"ply of material '{self.material.name}': thickness must be positive, "
+                             f"got {self.thickness}")
         if not np.isfinite(self.angle):
             raise InputError(f"ply of material '{self.material.name}': angle is not finite")
 
@@ -265,10 +266,15 @@ def laminate_matrices(plies: Sequence[Ply], *, z0=None, shear_factor=SHEAR_FACTO
     t_nom = sum(p.thickness for p in plies)
     ts = values.get("t", t_nom) / t_nom
     props = ("E1", "E2", "nu12", "G12", "G1z", "G2z", "rho")
-    scale = {k: (values[k] / getattr(first, k) if k in values else 1.0) for k in props}
+    scale = {}
     for k in props:
-        if k in values and getattr(first, k) == 0:
+        base = getattr(first, k)
+        if k not in values or (base == 0 and values[k] == 0):
+            scale[k] = 1.0
+        elif base == 0:
             raise InputError(f"laminate parameter '{k}': the first ply's value is 0, cannot scale it")
+        else:
+            scale[k] = values[k] / base
     thick = [p.thickness * ts for p in plies]
     t = sum(thick)
     zb = -t / 2 if z0 is None else z0 * ts

@@ -246,9 +246,12 @@ def mass_pieces(section: ShellSection, Nt, w) -> dict:
     """
     n_e, ng, _, nd = Nt.shape
     wN = Nt * w[:, :, None, None]
-    out = {"translation": _gram(wN[:, :, :3].reshape(n_e, 3 * ng, nd) * section.rho_t, Nt[:, :, :3].reshape(n_e, 3 * ng, nd))}
+    tr, rot = slice(0, 3), slice(3, 5)
+    out = {"translation": _gram(wN[:, :, tr].reshape(n_e, 3 * ng, nd) * section.rho_t,
+                                Nt[:, :, tr].reshape(n_e, 3 * ng, nd))}
     if section.rho_i > 0:
-        out["rotation"] = _gram(wN[:, :, 3:].reshape(n_e, 2 * ng, nd) * section.rho_i, Nt[:, :, 3:].reshape(n_e, 2 * ng, nd))
+        out["rotation"] = _gram(wN[:, :, rot].reshape(n_e, 2 * ng, nd) * section.rho_i,
+                                Nt[:, :, rot].reshape(n_e, 2 * ng, nd))
     if section.rho_s != 0:
         Nu, Nv, Ntx, Nty = Nt[:, :, 0], Nt[:, :, 1], Nt[:, :, 3], Nt[:, :, 4]
         wu, wv, wtx, wty = (wN[:, :, i] * section.rho_s for i in (0, 1, 3, 4))

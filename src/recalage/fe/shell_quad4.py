@@ -1,11 +1,13 @@
-"""Four-node flat shell (MITC4 bending and shear, drilling membrane), 24 DOF, basic coordinates.
+"""Four-node flat shell (MITC4 or DKQ bending, drilling membrane), 24 DOF, basic coordinates.
 
-- Membrane: bilinear displacements; the in-plane shear strain is sampled at the element centre
-  (a B-bar form that removes parasitic shear in in-plane bending and keeps the element linear in
-  the membrane stiffness A); drilling rotation by the Hughes-Brezzi penalty (2 x 2 points).
-- Bending: bilinear rotations, curvatures at 2 x 2 Gauss points.
-- Transverse shear: MITC4 (Bathe-Dvorkin) assumed covariant strains tied at the mid-sides, so the
-  element does not lock when thin and keeps the shear flexibility of thick shells.
+- Membrane (``membrane="allman"``, default): Allman-type interpolation, the normal displacement of each
+  side quadratic with end slopes given by the corner drilling rotations, plus the Hughes-Brezzi
+  penalty tying theta_z to the in-plane rotation; ``"bbar"``: bilinear displacements with the in-plane
+  shear strain sampled at the centre. Both 2 x 2 points, both linear in the membrane stiffness A.
+- Bending (``bending="mitc4"``, default): bilinear rotations, curvatures at 2 x 2 points, and MITC4
+  (Bathe-Dvorkin) assumed covariant transverse shear tied at the mid-sides: no shear locking when thin,
+  shear flexibility of thick and sandwich shells. ``"dkq"``: discrete Kirchhoff (Batoz-Tahar), thin
+  shells only, no transverse shear (S unused), more accurate on coarse regular meshes.
 - Mass: consistent (bilinear, 2 x 2), or lumped.
 
 Conventions (local frame, rotations, drilling) are those of :mod:`recalage.fe.shell`.
@@ -51,10 +53,9 @@ def _covariant_shear(xy: np.ndarray, xi: float, eta: float, direction: int) -> n
     xd, yd = J[:, direction, 0], J[:, direction, 1]
     n_e = xy.shape[0]
     row = np.zeros((n_e, 24))
-    for a in range(4):
-        row[:, 6 * a + 2] = dN[direction, a]
-        row[:, 6 * a + 4] = N[a] * xd  # beta_x = theta_y
-        row[:, 6 * a + 3] = -N[a] * yd  # beta_y = -theta_x
+    row[:, 2::6] = dN[direction]
+    row[:, 4::6] = N[None] * xd[:, None]  # beta_x = theta_y
+    row[:, 3::6] = -N[None] * yd[:, None]  # beta_y = -theta_x
     return row
 
 
@@ -148,19 +149,19 @@ def local_operators(xy: np.ndarray, membrane: str = "allman", bending: str = "mi
         w_mb[:, g] = det * wts[g]
         dx = np.einsum("ekj,ja->eka", inv, dN)  # (n, 2, 4): d/dx, d/dy
         sh = dx0 if membrane == "bbar" else dx
-        for a in range(4):
-            u, v, wz, tx, ty, tz = (6 * a + i for i in range(6))
-            Bm[:, g, 0, u] = dx[:, 0, a]
-            Bm[:, g, 1, v] = dx[:, 1, a]
-            Bm[:, g, 2, u] = sh[:, 1, a]
-            Bm[:, g, 2, v] = sh[:, 0, a]
-            Bk[:, g, 0, ty] = dx[:, 0, a]
-            Bk[:, g, 1, tx] = -dx[:, 1, a]
-            Bk[:, g, 2, ty] = dx[:, 1, a]
-            Bk[:, g, 2, tx] = -dx[:, 0, a]
-            bd[:, g, tz] = N[a]
-            bd[:, g, v] = -0.5 * dx[:, 0, a]
-            bd[:, g, u] = 0.5 * dx[:, 1, a]
+        # columns of one component for the four nodes: [c::6]
+        U, V, TX, TY, TZ = slice(0, None, 6), slice(1, None, 6), slice(3, None, 6), slice(4, None, 6), slice(5, None, 6)
+        Bm[:, g, 0, U] = dx[:, 0]
+        Bm[:, g, 1, V] = dx[:, 1]
+        Bm[:, g, 2, U] = sh[:, 1]
+        Bm[:, g, 2, V] = sh[:, 0]
+        Bk[:, g, 0, TY] = dx[:, 0]
+        Bk[:, g, 1, TX] = -dx[:, 1]
+        Bk[:, g, 2, TY] = dx[:, 1]
+        Bk[:, g, 2, TX] = -dx[:, 0]
+        bd[:, g, TZ] = N
+        bd[:, g, V] = -0.5 * dx[:, 0]
+        bd[:, g, U] = 0.5 * dx[:, 1]
         if bending == "dkq":
             Bk[:, g] = curvature(inv, serendipity_corner_derivatives(xi, eta), midside(xi, eta)[1], beta_mid)
         if membrane == "allman":
@@ -180,9 +181,8 @@ def local_operators(xy: np.ndarray, membrane: str = "allman", bending: str = "mi
         N, dN = shape(xi, eta)
         _, det, inv = _jacobian(xy, dN)
         w_s[:, g] = det
-        for a in range(4):
-            for i in range(5):
-                Nt[:, g, i, 6 * a + i] = N[a]
+        for i in range(5):
+            Nt[:, g, i, i::6] = N
         cov = np.stack([0.5 * (1 - eta) * gam["xi_m"] + 0.5 * (1 + eta) * gam["xi_p"],
                         0.5 * (1 - xi) * gam["eta_m"] + 0.5 * (1 + xi) * gam["eta_p"]], axis=1)
         Bs[:, g] = np.einsum("ekj,ejd->ekd", inv, cov)  # [g_xz, g_yz] = J^-1 [g_xi, g_eta]
@@ -216,6 +216,10 @@ def shell_quad4(element_ids, nodes, coords, section: ShellSection, group, *, lum
     split : {"entries", "groups"}
         Stiffness pieces per non-zero constitutive entry (``"membrane:A11"``, ``"bending:D12"``,
         ``"shear:S11"``, ``"coupling:B11"``, ``"drill"``), or per family (``"membrane"``, ...).
+    membrane : {"allman", "bbar"}
+        In-plane interpolation (see the module docstring).
+    bending : {"mitc4", "dkq"}
+        MITC4 (Reissner-Mindlin, uses S; default) or DKQ (discrete Kirchhoff, thin only, S unused).
 
     Returns
     -------

@@ -1,9 +1,29 @@
 """Readers and writers of real inputs and outputs: Nastran BDF, UFF, matrices, study files, VTK.
 
-The submodules import their optional third-party packages (pyNastran, pyuff, meshio) inside the
-functions that need them; importing :mod:`recalage.io` itself costs nothing.
+The submodules import their third-party packages (pyNastran, pyuff, meshio) inside the functions
+that need them; importing :mod:`recalage.io` costs nothing. The main entry points are available
+here lazily: ``read_bdf``, ``write_bdf_patch``, ``write_bdf_updated``, ``read_uff``, ``write_uff``,
+``modal_data_from_uff``, ``load_matrix_model``, ``load_study``, ``export_example``, ``write_vtu``.
 """
+
+from __future__ import annotations
+
+import importlib
 
 from .atomic import atomic_open, atomic_path, write_bytes, write_text
 
-__all__ = ["atomic_open", "atomic_path", "write_bytes", "write_text"]
+_LAZY = {
+    "read_bdf": "bdf", "BdfResult": "bdf", "write_bdf_patch": "bdf_write", "write_bdf_updated": "bdf_write",
+    "read_uff": "uff", "write_uff": "uff", "modal_data_from_uff": "sensor_map", "load_matrix_model": "matrices",
+    "read_matrix": "matrices", "sensors_from_dofs": "matrices", "read_modal_arrays": "matrices",
+    "load_study": "study", "export_example": "study", "Study": "study", "StudySettings": "study",
+    "write_vtu": "vtk",
+}
+
+__all__ = ["atomic_open", "atomic_path", "write_bytes", "write_text", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'recalage.io' has no attribute '{name}'")

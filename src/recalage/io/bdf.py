@@ -14,6 +14,7 @@ import contextlib
 import io as _io
 import logging
 import os
+import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -107,14 +108,16 @@ def load_deck(path: str | os.PathLike, *, xref: bool = True):
         raise MissingDependencyError("pyNastran", "reading Nastran decks") from exc
     bdf = BDF(debug=None, log=None)
     try:
-        with contextlib.redirect_stdout(_io.StringIO()), contextlib.redirect_stderr(_io.StringIO()):
+        with contextlib.redirect_stdout(_io.StringIO()), contextlib.redirect_stderr(_io.StringIO()), \
+                warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pyNastran's own warnings; recalage checks what it uses
             bdf.read_bdf(str(p), xref=xref, punch=None, validate=True)  # None: guess the deck sections
     except InputError:
         raise
     except Exception as exc:  # pyNastran raises many types for a malformed deck
-        msg = str(exc).strip().splitlines()
-        first = msg[0] if msg else type(exc).__name__
-        raise InputError(f"pyNastran could not read the deck ({type(exc).__name__}): {first[:300]}",
+        msg = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+        detail = "; ".join(msg[:4])[:500] if msg else type(exc).__name__
+        raise InputError(f"pyNastran could not read the deck ({type(exc).__name__}): {detail}",
                          source=str(p)) from None
     return bdf
 

@@ -97,7 +97,7 @@ def pshell_section(prop, angle: float, lumped: bool, wtmass: float, source: str)
     return ShellSection(A, np.zeros((3, 3)), D, S, rho_t, rho_i, 0.0, t, where, info)
 
 
-def pcomp_section(prop, angle: float, lumped: bool, wtmass: float, source: str):
+def pcomp_section(prop, angle: float, lumped: bool, wtmass: float, source: str, materials=None):
     """ShellSection of a PCOMP (plies rotated by the element's material angle)."""
     from ..fe.materials import OrthotropicMaterial, Ply, ShellSection, laminate_section
 
@@ -110,8 +110,7 @@ def pcomp_section(prop, angle: float, lumped: bool, wtmass: float, source: str):
     ts = prop.get_thicknesses()
     th = prop.get_thetas()
     for mid, t, a in zip(mids, ts, th):
-        mat = prop.model_materials.get(mid) if hasattr(prop, "model_materials") else None
-        mat = mat or _material(prop, mid)
+        mat = (materials or {}).get(mid) or _material(prop, mid)
         Q, Gs, rho, _ = _q_and_shear(mat, where, source)
         _finite(where, source, T=t, THETA=a)
         if mat.type == "MAT1":
@@ -149,7 +148,7 @@ def shell_blocks(ctx: Context, shells: dict, bdf, *, k6rot: float) -> list:
             if p is None or p.type not in ("PSHELL", "PCOMP"):
                 raise InputError(f"{where}: property {e.pid} is {getattr(p, 'type', 'missing')}; expected PSHELL "
                                  "or PCOMP", source=ctx.source)
-            if e.zoffset not in (None, 0, 0.0) or (p.type == "PCOMP" and False):
+            if e.zoffset not in (None, 0, 0.0):
                 raise InputError(f"{where}: offsets (ZOFFS) are not supported", source=ctx.source)
             tcorner = [x for x in (getattr(e, f"T{i}", None) for i in range(1, nn + 1)) if x is not None]
             if tcorner and p.type == "PSHELL" and (getattr(e, "tflag", 0) or any(abs(x - p.t) > 1e-12 * p.t
@@ -171,8 +170,10 @@ def shell_blocks(ctx: Context, shells: dict, bdf, *, k6rot: float) -> list:
                                      source=ctx.source)
                 axis = np.asarray(co.i, dtype=float)
             try:
-                sec = (pshell_section if ptype == "PSHELL" else pcomp_section)(prop, angle, ctx.lumped, ctx.wtmass,
-                                                                                ctx.source)
+                if ptype == "PSHELL":
+                    sec = pshell_section(prop, angle, ctx.lumped, ctx.wtmass, ctx.source)
+                else:
+                    sec = pcomp_section(prop, angle, ctx.lumped, ctx.wtmass, ctx.source, bdf.materials)
             except InputError as exc:
                 if exc.source is None:
                     raise InputError(str(exc), source=ctx.source) from None

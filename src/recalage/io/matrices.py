@@ -32,7 +32,7 @@ MATRIX_SUFFIXES = (".mtx", ".npz", ".mat", ".npy")
 def _spec(path) -> tuple[Path, str | None]:
     """``"file.mat:K1"`` or ``("file.mat", "K1")`` -> (path, variable name)."""
     if isinstance(path, (tuple, list)):
-        return Path(path[0]), (None if len(path) < 2 else str(path[1]))
+        return Path(path[0]), (None if len(path) < 2 or path[1] is None else str(path[1]))
     s = str(path)
     if ":" in s and not Path(s).is_file():
         head, tail = s.rsplit(":", 1)

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from ..cre.settings import CRESettings
+from ..updating.loop import UpdateSettings
 from ..errors import InputError
 from ..measurement import ModalData, Sensors
 
@@ -48,6 +50,10 @@ SCHEMA: dict[str, dict[str, Any]] = {
 CHANNEL_KEYS = {"node": int, "direction": (str, list), "label": str}
 
 
+_CRE = CRESettings()  # the library's defaults, so a study file and the API agree
+_UPD = UpdateSettings()
+
+
 @dataclass(frozen=True)
 class StudySettings:
     """CRE and updating settings of a study (plain values; defaults as the paper's).
@@ -73,15 +79,15 @@ class StudySettings:
         Substructures always / never selected by the localisation.
     """
 
-    r: float = 0.5
-    gamma: float = 0.5
-    norm: str = "kinetic"
-    norm_mass: str = "uniform"
-    norm_scale: float = 1.0
-    delta: float = 0.8
-    xi_0: float = 1.0
-    max_iterations: int = 5
-    min_progress: float = 0.02
+    r: float = _CRE.r
+    gamma: float = _CRE.gamma
+    norm: str = _CRE.norm
+    norm_mass: str = _CRE.norm_mass
+    norm_scale: float = _CRE.norm_scale
+    delta: float = _UPD.delta
+    xi_0: float = _UPD.xi_0
+    max_iterations: int = _UPD.max_iterations
+    min_progress: float = _UPD.min_progress
     modes: tuple | None = None
     weights: tuple | None = None
     include: tuple = ()
@@ -495,6 +501,25 @@ def _settings(ctx: _Ctx, s: dict, n_modes: int) -> StudySettings:
                          include=tuple(s.get("include", ())), exclude=tuple(s.get("exclude", ())))
 
 
+def check_keys(doc: dict, source: str | os.PathLike = "study.toml") -> None:
+    """Check every table and key of a parsed study document (names and types only).
+
+    Raises InputError naming ``source`` and the key, with the nearest valid key.
+    """
+    ctx = _Ctx(Path(source))
+    _check_table(ctx, doc, SCHEMA[""], "")
+    for key in ("study", "model", "test", "sensors", "settings", "outputs"):
+        _check_table(ctx, doc.get(key, {}), SCHEMA[key], key)
+    for i, e in enumerate(doc.get("parameters", [])):
+        if not isinstance(e, dict):
+            raise ctx.err(f"parameters[{i + 1}] must be a table ([[parameters]])")
+        _check_table(ctx, e, SCHEMA["parameters"], f"parameters[{i + 1}]")
+    for i, ch in enumerate(doc.get("sensors", {}).get("channels", [])):
+        if not isinstance(ch, dict):
+            raise ctx.err(f"sensors.channels[{i + 1}] must be a table {{node = ..., direction = ...}}")
+        _check_table(ctx, ch, CHANNEL_KEYS, f"sensors.channels[{i + 1}]")
+
+
 def load_study(path: str | os.PathLike) -> Study:
     """Read and check a study file.
 
@@ -524,9 +549,7 @@ def load_study(path: str | os.PathLike) -> Study:
         raise ctx.err(f"not UTF-8 text: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ctx.err(f"not valid TOML: {exc}") from None
-    _check_table(ctx, doc, SCHEMA[""], "")
-    for key in ("study", "outputs"):
-        _check_table(ctx, doc.get(key, {}), SCHEMA[key], key)
+    check_keys(doc, ctx.path)
     if "model" not in doc:
         raise ctx.err("the [model] table is required")
     if "test" not in doc:

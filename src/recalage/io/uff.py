@@ -459,19 +459,23 @@ def read_uff(path: str | os.PathLike) -> UffContent:
 
 
 # ------------------------------------------------------------------------------ writing
-def write_uff(path: str | os.PathLike, modal, node_xyz: dict | None = None, *, model=None) -> Path:
+def write_uff(path: str | os.PathLike, modal, node_xyz: dict | None = None, *, model=None,
+              frames: np.ndarray | None = None) -> Path:
     """Write modal data as UFF datasets 15 (nodes) and 55 (one per mode), atomically.
 
     Parameters
     ----------
     path : path-like
     modal : ModalData
-        Each sensor's reading is written as ``value * direction`` on its node's global axes (the
-        components of several sensors on one node add up); rotational sensors go to r4..r6.
+        Each sensor's reading is written as ``value * direction`` in global axes (the components
+        of several sensors on one node add up); rotational sensors go to r4..r6.
     node_xyz : dict of int to (3,), optional
         Coordinates of the sensor nodes. Default: from ``model.dofmap`` (a Model) when given,
         otherwise zeros.
-    model : Model, optional
+    model : Model or BdfResult, optional
+    frames : ndarray, shape (n_model_nodes, 3, 3), optional
+        DOF axes of the model's nodes (a BdfResult's CD frames are used by default): sensor
+        directions are given in them and written in global (basic) axes.
 
     Returns
     -------
@@ -480,8 +484,18 @@ def write_uff(path: str | os.PathLike, modal, node_xyz: dict | None = None, *, m
     import pyuff
 
     from .atomic import atomic_path
+    from .bdf import BdfResult
 
+    if isinstance(model, BdfResult):
+        frames = model.node_frames if frames is None else frames
+        model = model.model
     sens = modal.sensors
+    dirs = sens.directions
+    if frames is not None:
+        if model is None:
+            raise InputError("write_uff: frames need the model (its node order)")
+        F = np.asarray(frames, float)[model.dofmap.node_index(sens.nodes)]
+        dirs = np.einsum("sij,sj->si", F, dirs)
     nodes = np.unique(sens.nodes)
     pos = {int(n): i for i, n in enumerate(nodes)}
     if node_xyz is None and model is not None:
@@ -495,7 +509,7 @@ def write_uff(path: str | os.PathLike, modal, node_xyz: dict | None = None, *, m
     vals = np.zeros((len(nodes), npn, modal.n_modes), dtype=shapes.dtype)
     for i in range(sens.n):
         o = 3 if sens.rotational[i] else 0
-        vals[pos[int(sens.nodes[i])], o: o + 3] += sens.directions[i][:, None] * shapes[i][None, :]
+        vals[pos[int(sens.nodes[i])], o: o + 3] += dirs[i][:, None] * shapes[i][None, :]
     spec = SPEC_OF_QUANTITY[modal.quantity]
     sets = [pyuff.prepare_15(node_nums=nodes.astype(int), def_cs=np.zeros(len(nodes), int),
                              disp_cs=np.zeros(len(nodes), int), color=np.ones(len(nodes), int),

@@ -27,21 +27,22 @@ import numpy as np
 
 from ..errors import InputError
 from ..fe.materials import SHEAR_FACTOR, OrthotropicMaterial, Ply, laminate_matrices
-from ..fe.shell import ENTRIES_2, ENTRIES_3, FAMILIES, piece_entry
+from ..fe.shell import ENTRIES_2, ENTRIES_3, FAMILIES, entry_value, piece_entry
 from .parameters import Parameter, Term
 
 #: mass piece of the shell elements -> section mass term
 MASS_TERMS = {"translation": "rho_t", "rotation": "rho_i", "offset": "rho_s"}
 ALL_FAMILIES = ("membrane", "coupling", "bending", "shear", "drill", "mass")
+#: element kinds whose pieces shell parameters act on (besides kinds starting with "shell"); the
+#: Nastran reader labels its blocks by card name
+SHELL_KINDS = {"CQUAD4", "CTRIA3", "CQUADR", "CTRIAR"}
+
+
+def _is_shell_piece(kind: str, pname: str) -> bool:
+    if kind.startswith("shell") or kind.upper() in SHELL_KINDS:
+        return True
+    return piece_entry(pname) is not None  # "membrane:A11", ... exist only on shells
 _STEP = 1e-30
-
-
-def _entry(mats: dict, matrix: str, entry: str):
-    table = ENTRIES_2 if matrix == "S" else ENTRIES_3
-    for r, c, name in table:
-        if name == entry:
-            return mats[matrix][r, c]
-    raise InputError(f"unknown constitutive entry {matrix}{entry}")
 
 
 def _piece_quantity(pname: str) -> tuple[str, str | None, str | None]:
@@ -109,7 +110,8 @@ class ShellParameterSpec:
         acts = (self.acts_on,) if isinstance(self.acts_on, str) else tuple(self.acts_on)
         for a in acts:
             if a not in ALL_FAMILIES:
-                raise InputError(f"shell parameters of '{self.substructure}': acts_on '{a}' is not one of {ALL_FAMILIES}")
+                raise InputError(f"shell parameters of '{self.substructure}': acts_on '{a}' is not one of "
+                                 f"{ALL_FAMILIES}")
         object.__setattr__(self, "acts_on", acts)
 
     # ----------------------------------------------------------------- names and values
@@ -169,7 +171,7 @@ class ShellParameterSpec:
             sel, quant = [], []
             for q, p in enumerate(pieces):
                 _, kind, pname = p.name.split("/", 2) if p.name.count("/") >= 2 else ("", "", p.name)
-                if p.substructure != s or not kind.startswith("shell"):
+                if p.substructure != s or not _is_shell_piece(kind, pname):
                     continue
                 fam, mat, ent = _piece_quantity(pname)
                 if fam not in self.acts_on:
@@ -179,6 +181,7 @@ class ShellParameterSpec:
             if not sel:
                 continue
             self._check_zeros(ref, ref_v)
+            self._check_families(ref, ref_v, quant)
             terms.append(Term(matrix, np.asarray(sel), pidx, ref_v, np.ones(len(pidx)),
                               function=_SectionFactors(self, quant, ref)))
         if not terms:
@@ -205,6 +208,23 @@ class ShellParameterSpec:
             if np.any(np.abs(vals - val) > 1e-9 * max(float(sc), 1e-300)):
                 raise InputError(f"shell parameters of '{self.substructure}': the reference section gives {key} = "
                                  f"{val:.6g} but the elements were computed with {vals.min():.6g}..{vals.max():.6g}")
+
+    def _check_families(self, ref: dict, ref_v: np.ndarray, quant: list):
+        """A family piece (split="groups") scales as a whole: every entry must change by one factor."""
+        fams = {(fam, mat) for fam, mat, ent in quant if ent is None and fam != "mass"}
+        if not fams:
+            return
+        rng = np.random.default_rng(1)
+        for trial in range(2):
+            pert = self.quantities(ref_v * (1 + 0.2 * rng.uniform(-1, 1, ref_v.shape)))
+            for fam, mat in fams:
+                r0, r1 = np.asarray(ref[mat], float), np.real(np.asarray(pert[mat]))
+                live = np.abs(r0) > 1e-13 * np.abs(r0).max()
+                ratios = r1[live] / r0[live]
+                if np.ptp(ratios) > 1e-9 * np.abs(ratios).max():
+                    raise InputError(f"shell parameters {self.parameter_names()} of '{self.substructure}': the "
+                                     f"{fam} entries do not scale together, so a single '{fam}' piece cannot "
+                                     "follow them; build the elements with split='entries'")
 
     def _check_zeros(self, ref: dict, ref_v: np.ndarray):
         """Entries that are zero at the reference carry no piece: they must stay zero."""
@@ -240,7 +260,7 @@ class _SectionFactors:
         if ent is None:  # a family piece (split="groups"): its largest entry
             M = np.asarray(d[mat])
             return M.flat[int(np.argmax(np.abs(np.real(M))))]
-        return _entry(d, mat, ent)
+        return entry_value(d, mat, ent)
 
     def __call__(self, v: np.ndarray):
         v = np.asarray(v, dtype=float)
@@ -353,8 +373,8 @@ def isotropic_parameters(substructure: str, E: float, nu: float, rho: float, t: 
     def section(values: dict) -> dict:
         E_, nu_, t_ = values["E"], values["nu"], values["t"]
         G_ = E_ / (2 * (1 + nu_))
-        mat = OrthotropicMaterial.isotropic(float(np.real(E_)), float(np.real(nu_)), 1.0)
-        m = laminate_matrices([Ply(mat, float(np.real(t_)))], shear_factor=shear_factor,
+        unit = OrthotropicMaterial.isotropic(1.0, 0.3, 1.0)  # scaled to the values below (nu = 0 allowed)
+        m = laminate_matrices([Ply(unit, 1.0)], shear_factor=shear_factor,
                               values={"E1": E_, "E2": E_, "nu12": nu_, "G12": G_, "G1z": G_, "G2z": G_,
                                       "rho": values["rho"], "t": t_})
         for k in ("A", "D"):

@@ -15,7 +15,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError, ModelError
 from ..fe.eigen import modes
-from ..fe.linalg import Factorization, factorize
+from ..fe.linalg import Factorization, factorize, pardiso_available
 from ..model.model import Model
 
 log = logging.getLogger(__name__)
@@ -30,10 +30,23 @@ def positive_shift(K: sp.spmatrix, M: sp.spmatrix) -> float:
     return 1e-6 * kd / md if md > 0 else 0.0
 
 
+def sparse_solver(solver: str, n: int) -> str:
+    """The factorisation used for the full-order SPD solves of the reduction: PARDISO when it is
+    installed and the matrix is not small (shell stiffnesses fill badly under SuperLU's ordering)."""
+    if solver == "auto" and n > 1200 and pardiso_available():
+        return "pardiso"
+    return solver
+
+
 def shifted_stiffness(K: sp.spmatrix, M: sp.spmatrix, solver: str = "auto") -> tuple[Factorization, sp.csr_matrix]:
     """Factorisation of ``A = K + s M`` (SPD) and A itself, shape (n, n)."""
     A = (K + positive_shift(K, M) * M).tocsr()
-    return factorize(A, symmetric=True, positive=True, solver=solver), A
+    name = sparse_solver(solver, A.shape[0])
+    try:
+        return factorize(A, symmetric=True, positive=True, solver=name), A
+    except ModelError:  # nearly singular (parameters far out): the indefinite factorisation copes
+        log.warning("K + s M is not numerically positive definite; using an indefinite factorisation")
+        return factorize(A, symmetric=True, positive=False, solver=name), A
 
 
 def orthonormalize(X: np.ndarray, A: sp.spmatrix, *, tol: float = 1e-10,
@@ -122,7 +135,8 @@ def candidate_vectors(model: Model, Pi: sp.spmatrix, *, values=None, n_modes: in
     K, M = model.stiffness(values), model.mass(values)
     fac = factorization if factorization is not None else shifted_stiffness(K, M, solver)[0]
     out: dict[str, np.ndarray] = {}
-    md = modes(K, M, min(n_modes, model.n_dof - 1), solver=solver if solver != "dense" else "auto")
+    md = modes(K, M, min(n_modes, model.n_dof - 1),
+               solver=sparse_solver(solver if solver != "dense" else "auto", model.n_dof))
     out["modes"] = md.shapes
     if "sensors" in enrich or "mass" in enrich:
         Xs = np.asarray(fac.solve(np.asarray(Pi.T.todense())))

@@ -36,8 +36,9 @@ class ReductionCheck:
     J_reduced, J_full : float
         Cost sum_j z_j e_j^2 / D_j^2.
     relative_error : float
-        |xi_T_reduced - xi_T_full| / xi_T_full (the reduced CRE is never below the full one up to
-        the change of D^2, being a minimum over a subspace).
+        |xi_T_reduced - xi_T_full| / xi_T_full. The reduced CRE may lie on either side: the
+        Galerkin projection of the CRE system restricts the fields but imposes the equilibrium
+        (K V = w^2 M W) only weakly, so it is not an upper bound.
     n_basis : int
     passed : bool
         relative_error <= tol.

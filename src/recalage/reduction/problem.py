@@ -58,7 +58,7 @@ class ReducedCREProblem(CREProblem):
 
     def __init__(self, model: ReducedModel, data: ModalData, settings: CRESettings | None = None, *,
                  norms: np.ndarray | None = None, executor: Executor | None = None,
-                 progress: Callable[[int, int], None] | None = None):
+                 progress: Callable[[int, int], None] | None = None, _stacks: tuple | None = None):
         if not isinstance(model, ReducedModel) or model.full is None:
             raise InputError("ReducedCREProblem needs a ReducedModel (from recalage.reduction.reduce)")
         s = settings or CRESettings()
@@ -68,13 +68,16 @@ class ReducedCREProblem(CREProblem):
                 raise InputError("norm 'user' needs a user matrix G")
         super().__init__(model, data, s, norms=norms, executor=executor, progress=progress)
         r = model.n_dof
-        self._Pk = np.stack([p.matrix.toarray() for p in model.k_pieces]).reshape(len(model.k_pieces), r * r)
-        self._Pm = np.stack([p.matrix.toarray() for p in model.m_pieces]).reshape(len(model.m_pieces), r * r)
+        if _stacks is None:
+            _stacks = (np.stack([p.matrix.toarray() for p in model.k_pieces]).reshape(len(model.k_pieces), r * r),
+                       np.stack([p.matrix.toarray() for p in model.m_pieces]).reshape(len(model.m_pieces), r * r))
+        self._Pk, self._Pm = _stacks
         self._Pi = self.Pi.toarray()
 
     def with_data(self, data: ModalData) -> "ReducedCREProblem":
         """The same reduced model with other data; norms recomputed on the full model."""
-        return ReducedCREProblem(self.model, data, self.settings, executor=self.executor, progress=self.progress)
+        return ReducedCREProblem(self.model, data, self.settings, executor=self.executor, progress=self.progress,
+                                 _stacks=(self._Pk, self._Pm))
 
     def with_model(self, model: ReducedModel) -> "ReducedCREProblem":
         """Another reduced model (e.g. an enriched basis) with the same data and norms."""

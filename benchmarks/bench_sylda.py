@@ -1,0 +1,127 @@
+"""SYLDA-like example: reduced-basis updating against the full-order method, at several sizes.
+
+For each size, in one run and on the same case, prints:
+
+(a) the model's own 20-mode eigensolve (the floor);
+(b) the whole reduced update (basis, sensor check, localisation and corrections with the exact
+    gradient on bases rebuilt at the current parameters), and its number of cost evaluations;
+(c) the paper's method at full order with finite-difference gradients: ONE full-order cost
+    evaluation is timed and multiplied by (n_free + 1) evaluations per gradient times the number
+    of gradient evaluations the reduced update needed (an estimate, said so in the output);
+(d) reduced against full-order xi_T at the start and at the end of the update;
+(e) time and peak memory (resident set, each size in its own process).
+
+    .venv/bin/python benchmarks/bench_sylda.py                 # 28k, 120k and 500k DOF
+    .venv/bin/python benchmarks/bench_sylda.py --sizes 28000   # the small size only
+    .venv/bin/python benchmarks/bench_sylda.py --full-order-max 150000  # skip (c)/(d) above this
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+
+def one_size(dof: int, full_order: bool) -> dict:
+    import numpy as np
+
+    from recalage.cre import CREProblem
+    from recalage.examples.sylda import sylda_example
+    from recalage.examples.sylda_demo import _update_settings, reduced_update
+    from recalage.fe.eigen import modes
+    from recalage.reduction import ReducedCREProblem, check_reduction, reduce
+
+    out: dict = {"dof_target": dof}
+    t = time.perf_counter()
+    ex = sylda_example(dof)
+    out["t_build"] = time.perf_counter() - t
+    m, d = ex.model, ex.data
+    out.update(n_dof=m.n_dof, n_elements=m.elements.n)
+    K, M = m.stiffness(), m.mass()
+    t = time.perf_counter()
+    modes(K, M, 20)
+    out["t_eig20"] = time.perf_counter() - t
+    del K, M
+    t = time.perf_counter()
+    red = reduce(m, d.sensors, n_modes=20)
+    p = ReducedCREProblem(red, d)
+    res, n_eval, bases = reduced_update(p, _update_settings(m))
+    out["t_update"] = time.perf_counter() - t
+    out.update(n_basis=red.n_basis, n_cost_evaluations=n_eval, bases=bases, xi_T_initial=res.iterations[0].xi_T,
+               xi_T_final=res.final.xi_T, n_iterations=len(res.iterations) - 1,
+               corrected={k: float(v) for k, v in res.parameters.items()},
+               planted={k: float(v) for k, v in ex.planted["parameters"].items()},
+               defective=res.sensors.defective if res.sensors else [])
+    n_free = [len(it.corrected) for it in res.iterations[1:]]
+    n_grad = [it.correction.n_evaluations for it in res.iterations[1:]]
+    if full_order:
+        used, G = res.problem.data, res.problem.G
+        full = CREProblem(m, used, norms=G)
+        t = time.perf_counter()
+        full.evaluate(n_model_modes=0)
+        t_cost = time.perf_counter() - t
+        out["t_full_cost"] = t_cost
+        out["fd_evaluations"] = int(sum((nf + 1) * ng for nf, ng in zip(n_free, n_grad)))
+        out["t_full_fd_estimate"] = t_cost * out["fd_evaluations"]
+        c0 = check_reduction(red, used, m.values, norms=G, full_problem=full)
+        c1 = check_reduction(res.problem.model, used, res.values, norms=G, full_problem=full)
+        out.update(xi_start_reduced=c0.xi_T_reduced, xi_start_full=c0.xi_T_full, err_start=c0.relative_error,
+                   xi_end_reduced=c1.xi_T_reduced, xi_end_full=c1.xi_T_full, err_end=c1.relative_error)
+    out["peak_rss_gib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="SYLDA reduced vs full-order benchmark")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[28_000, 120_000, 500_000])
+    ap.add_argument("--full-order-max", type=int, default=150_000,
+                    help="largest size for the full-order (c)/(d) columns (they need a 2n-factorisation per mode)")
+    ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.one is not None:
+        print("RESULT " + json.dumps(one_size(a.one, a.one <= a.full_order_max)))
+        return
+    rows = []
+    for dof in a.sizes:
+        t = time.perf_counter()
+        cp = subprocess.run([sys.executable, __file__, "--one", str(dof), "--full-order-max", str(a.full_order_max)],
+                            capture_output=True, text=True)
+        line = [x for x in cp.stdout.splitlines() if x.startswith("RESULT ")]
+        if cp.returncode != 0 or not line:
+            print(f"size {dof}: failed (exit {cp.returncode})\n{cp.stderr[-2000:]}")
+            continue
+        r = json.loads(line[0][7:])
+        r["t_wall"] = time.perf_counter() - t
+        rows.append(r)
+        print(f"\n=== SYLDA-like model, {r['n_dof']} DOF, {r['n_elements']} elements ===")
+        print(f"(a) 20-mode eigensolve                 {r['t_eig20']:9.2f} s")
+        print(f"(b) whole reduced update               {r['t_update']:9.2f} s  = {r['t_update'] / r['t_eig20']:.1f} x (a); "
+              f"basis {r['n_basis']} (per correction {r['bases']}), {r['n_cost_evaluations']} cost+gradient evaluations, "
+              f"{r['n_iterations']} iterations, xi_T {r['xi_T_initial']:.3f} -> {r['xi_T_final']:.3f} %")
+        if "t_full_cost" in r:
+            print(f"(c) full order, FD gradients (ESTIMATE: one full cost {r['t_full_cost']:.2f} s x "
+                  f"{r['fd_evaluations']} evaluations) {r['t_full_fd_estimate']:9.1f} s = "
+                  f"{r['t_full_fd_estimate'] / r['t_update']:.0f} x (b)")
+            print(f"(d) xi_T reduced / full: start {r['xi_start_reduced']:.4f} / {r['xi_start_full']:.4f} % "
+                  f"({100 * r['err_start']:.3f} %), end {r['xi_end_reduced']:.4f} / {r['xi_end_full']:.4f} % "
+                  f"({100 * r['err_end']:.3f} %)")
+        else:
+            print("(c), (d) skipped at this size (--full-order-max)")
+        print(f"(e) build {r['t_build']:.1f} s, process wall time {r['t_wall']:.1f} s, peak memory {r['peak_rss_gib']:.2f} GiB")
+        print(f"    defective channels found: {r['defective']}")
+        print("    corrected / planted: " + ", ".join(
+            f"{k} {v:.4g}" + (f" / {r['planted'][k]:.4g}" if k in r["planted"] else " / (not planted)")
+            for k, v in r["corrected"].items()))
+    if len(rows) > 1:
+        print("\nsize    DOF      eig20 [s]  update [s]  update/eig  peak [GiB]")
+        for r in rows:
+            print(f"{r['dof_target']:>7d} {r['n_dof']:>8d} {r['t_eig20']:10.2f} {r['t_update']:11.2f} "
+                  f"{r['t_update'] / r['t_eig20']:11.2f} {r['peak_rss_gib']:11.2f}")
+
+
+if __name__ == "__main__":
+    main()
