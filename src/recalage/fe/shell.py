@@ -261,7 +261,8 @@ def mass_pieces(section: ShellSection, Nt, w) -> dict:
 
 def lumped_mass_pieces(section: ShellSection, R: np.ndarray, area: np.ndarray, nn: int) -> dict:
     """Lumped mass: ``rho_t area / nn`` on each translation, ``rho_i area / nn`` on the two
-    in-plane rotations (``I - n n^T`` in basic axes); no mass on the drilling rotation."""
+    in-plane rotations (``I - n n^T`` in basic axes); no mass on the drilling rotation, and the first
+    moment rho_s of an offset section is neglected."""
     n_e = R.shape[0]
     mt = np.zeros((n_e, 6 * nn, 6 * nn))
     mr = np.zeros((n_e, 6 * nn, 6 * nn))
