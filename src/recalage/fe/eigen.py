@@ -77,7 +77,8 @@ def modes(K, M, n_modes: int, *, shift_hz: float | None = None, solver: str = "a
         Md = M.toarray() if sp.issparse(M) else np.asarray(M)
         A = Kd - sigma * Md
         try:
-            mu, phi = sla.eigh(Md, A)  # M phi = mu (K - sigma M) phi, mu = 1 / (lambda - sigma)
+            with single_thread_blas():  # small dense problems: threads only cost
+                mu, phi = sla.eigh(Md, A)  # M phi = mu (K - sigma M) phi, mu = 1 / (lambda - sigma)
         except np.linalg.LinAlgError as exc:
             raise ModelError(f"K - sigma M is not positive definite (singular or mechanism): {exc}") from exc
         order = np.argsort(-mu)

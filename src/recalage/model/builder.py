@@ -173,17 +173,18 @@ class ModelBuilder:
         sub_index = {s: i for i, s in enumerate(subs)}
         elem_sub = np.array([sub_index[str(g)] for g in groups], dtype=np.int64)
         nodes = tuple(row for b in self.blocks for row in b.nodes)
-        kid = np.stack([kinds.astype(str), all_ids.astype(str)], axis=1)
-        _, first = np.unique(kid, axis=0, return_index=True)
-        if first.size != all_ids.size:
-            dup = np.setdiff1d(np.arange(all_ids.size), first)[0]
-            raise InputError(f"{kinds[dup]} element {int(all_ids[dup])} is defined twice")
+        for kind in dict.fromkeys(b.kind for b in self.blocks):
+            kid = np.concatenate([b.element_ids for b in self.blocks if b.kind == kind])
+            u, c = np.unique(kid, return_counts=True)
+            if np.any(c > 1):
+                raise InputError(f"{kind} element {int(u[c > 1][0])} is defined twice")
         table = ElementTable(all_ids, kinds, elem_sub, nodes)
 
-        # pieces: (substructure, kind, piece name) -> stacks (raw DOF indices)
+        # pieces: (substructure, kind, piece name) -> stacks (raw DOF indices); pieces built from the
+        # same elements share one sparsity pattern (computed once, see _Projector)
         offsets = np.cumsum([0] + [b.n_elem for b in self.blocks])
-        k_groups: dict[tuple, list[ElementStack]] = {}
-        m_groups: dict[tuple, list[ElementStack]] = {}
+        k_groups: dict[tuple, list] = {}
+        m_groups: dict[tuple, list] = {}
         props: dict[tuple, list[np.ndarray]] = {}
         for bi, b in enumerate(self.blocks):
             dofs = np.searchsorted(raw, codes_per_block[bi])
@@ -191,21 +192,24 @@ class ModelBuilder:
             bsub = elem_sub[rows]
             for s in np.unique(bsub):
                 mask = bsub == s
+                if mask.all():  # one substructure: no copies of the (large) element arrays
+                    mask = slice(None)
                 for store, mats in ((k_groups, b.k), (m_groups, b.m)):
                     for pname, a in mats.items():
                         st = ElementStack(rows[mask], dofs[mask], a[mask])
-                        store.setdefault((int(s), b.kind, pname), []).append(st)
+                        store.setdefault((int(s), b.kind, pname), []).append(((bi, int(s)), st))
                 for prop, vals in b.properties.items():
                     props.setdefault((int(s), prop), []).append(np.asarray(vals)[mask])
 
+        projector = _Projector(T)
+
         def make(store):
             out = []
-            for (s, kind, pname), stacks in store.items():
+            for (s, kind, pname), items in store.items():
+                origin = tuple(o for o, _ in items)
+                stacks = [st for _, st in items]
                 st = concatenate(stacks) if len(stacks) > 1 else stacks[0]
-                a_raw = st.assemble(len(raw))
-                a = (T.T @ a_raw @ T).tocsr()
-                a.sum_duplicates()
-                out.append(Piece(f"{subs[s]}/{kind}/{pname}", s, a, st))
+                out.append(Piece(f"{subs[s]}/{kind}/{pname}", s, projector(origin, st), st))
             return tuple(out)
 
         k_pieces, m_pieces = make(k_groups), make(m_groups)
@@ -289,3 +293,46 @@ class ModelBuilder:
             params.append(Parameter(sp_.name, float(value), float(lo), float(hi), sp_.kind, sp_.substructure, sp_.unit))
             terms.append(Term(matrix, np.asarray(sel), np.array([j]), np.array([ref]), np.array([sp_.exponent])))
         return params, terms
+
+
+class _Projector:
+    """Assembles element stacks straight into the free DOF space, u_raw = T u_free.
+
+    Raw DOFs that are free (a single unit entry in their row of T) or fixed (an empty row) map by
+    indexing; a stack touching a rigid-link slave falls back to T^T A T. Stacks built from the same
+    elements (same ``origin``) share their sparsity pattern, computed once.
+    """
+
+    def __init__(self, T: sp.csr_matrix):
+        self.T = sp.csr_matrix(T)
+        self.n_raw, self.n_free = T.shape
+        nnz = np.diff(self.T.indptr)
+        col = np.full(self.n_raw, -1, dtype=np.int64)
+        one = nnz == 1
+        first = self.T.indptr[:-1]
+        simple = one.copy()
+        simple[one] = self.T.data[first[one]] == 1.0
+        col[simple] = self.T.indices[first[simple]]
+        self.col = col
+        self.complex = ~(simple | (nnz == 0))
+        self._patterns: dict = {}
+
+    def __call__(self, origin, st: ElementStack) -> sp.csr_matrix:
+        if np.any(self.complex[st.dofs]):
+            a = (self.T.T @ st.assemble(self.n_raw) @ self.T).tocsr()
+            a.sum_duplicates()
+            return a
+        if origin not in self._patterns:
+            fd = self.col[st.dofs]  # (n_elem, n_dof_e), -1 for fixed DOFs
+            nd = fd.shape[1]
+            r = np.repeat(fd, nd, axis=1).ravel()
+            c = np.tile(fd, (1, nd)).ravel()
+            keep = (r >= 0) & (c >= 0)
+            key = r[keep] * self.n_free + c[keep]
+            uk, inv = np.unique(key, return_inverse=True)
+            pr = uk // self.n_free
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(pr, minlength=self.n_free))])
+            self._patterns[origin] = (keep, inv, indptr, (uk % self.n_free), uk.shape[0])
+        keep, inv, indptr, indices, nnz = self._patterns[origin]
+        data = np.bincount(inv, weights=st.matrices.ravel()[keep], minlength=nnz)
+        return sp.csr_matrix((data, indices, indptr), shape=(self.n_free, self.n_free))
