@@ -108,6 +108,19 @@ def test_thread_pool_executor_gives_the_sequential_result():
     assert np.allclose(a.xi2, b.xi2, rtol=1e-12) and np.allclose(a.sensor, b.sensor, rtol=1e-12)
 
 
+def test_process_pool_executor_gives_the_sequential_result():
+    """Tasks pickle, so the same code runs on a process pool or a Dask cluster's executor."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    m, d = beam_initial(), beam_measurements()
+    a = CREProblem(m, d).cost()
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
+        b = CREProblem(m, d, executor=ex).cost()
+    assert b.J == pytest.approx(a.J, rel=1e-12)
+    assert np.allclose(b.gradient, a.gradient, rtol=1e-10)
+
+
 def test_affine_sum_matches_a_plain_sum():
     from recalage.model.affine import AffineSum
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -205,9 +206,8 @@ class CREProblem:
         tasks = [(m, theta, K, M, self.Pi, self.G[j], self.ut[:, j], float(self.data.omega[j]), s.c, s.gamma)
                  for j in range(self.data.n_modes)]
 
-        def task(*args):
-            return solve_mode(*args, form=s.form, solver=s.solver, gradient=gradient, elements=elements)
-
+        # a partial of a module-level function pickles: process pools and Dask executors work too
+        task = functools.partial(solve_mode, form=s.form, solver=s.solver, gradient=gradient, elements=elements)
         out = run_all(self.executor, task, tasks)
         if self.progress is not None:
             for j in range(len(out)):
