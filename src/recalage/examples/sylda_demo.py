@@ -89,6 +89,9 @@ def reduced_update(problem: ReducedCREProblem, settings: UpdateSettings, *, n_mo
         bases.append(red.n_basis)
         cor = correct(p, free, values, method=s.method)
         n_eval += cor.n_evaluations
+        lo = np.array([q.lower for q in full.parameters])
+        hi = np.array([q.upper for q in full.parameters])
+        cor = dataclasses.replace(cor, values=np.clip(cor.values, lo, hi))  # log-scale round-off at a bound
         red_new = reduce(full.with_values(cor.values), data.sensors, n_modes=n_modes_basis)
         p_new = ReducedCREProblem(red_new, data, cur.settings, norms=G)
         new = p_new.evaluate(cor.values)
