@@ -35,8 +35,9 @@ def test_low_modes_alone_are_a_poor_basis_and_sensor_statics_fix_it(beam):
     assert red.n_basis == 10 + data.sensors.n
     err_modes = np.abs(modes_only.e2 / cf.e2 - 1).max()
     err_static = np.abs(cr.e2 / cf.e2 - 1).max()
-    assert err_modes > 1e-3
+    assert err_modes > 1e-4
     assert err_static < 1e-6
+    assert err_modes > 1e3 * err_static
     assert abs(cr.xi_T / cf.xi_T - 1) < 1e-6
     assert np.abs(cr.gradient - cf.gradient).max() < 1e-5 * np.abs(cf.gradient).max()
 

@@ -64,12 +64,12 @@ SEGMENTS = (
     ("C2", "sandwich", 5.25, 6.45, 2.30, 1.35, ("SYL_C2a", "SYL_C2b", "SYL_C2c")),
     ("Y3", "sandwich", 6.45, 6.85, 1.35, 1.35, ("SYL_Y3",)),
     ("LASH", "lashing", 6.85, 6.95, 1.35, 1.35, ("ACU_lashing",)),
-    ("ACU", "acu", 6.95, 7.15, 1.35, 1.35, ("ACU_plates",)),
-    ("CUH", "cuh", 7.15, 10.00, 1.35, 1.35, ("CUH_plates",)),
+    ("ACU", "acu", 6.95, 7.25, 1.35, 1.35, ("ACU_plates",)),
+    ("CUH", "cuh", 7.25, 10.00, 1.35, 1.35, ("CUH_plates",)),
 )
 #: joint rings: (substructure, z, section kind)
 RINGS = (("J0", 0.25, "joint"), ("J1", 1.25, "joint"), ("J2", 3.25, "joint"), ("J3", 5.25, "joint"),
-         ("J4", 6.45, "joint"), ("J5", 6.85, "joint"), ("ACU_beam", 7.15, "acu_beam"),
+         ("J4", 6.45, "joint"), ("J5", 6.85, "joint"), ("ACU_beam", 7.25, "acu_beam"),
          ("CUH_ring", 10.00, "cuh_ring"))
 CUH_BEAM_SEGMENTS = 8
 CUH_MASS = 3500.0
@@ -154,7 +154,7 @@ def _sections(cuh_area: float):
         "veb": isotropic_section(70e9, 0.33, 2700.0, 0.012, name="VEB aluminium"),
         "sandwich": _sandwich(),
         "lashing": orthotropic_section(45e9, 30e9, 0.25, 8e9, 4e9, 4e9, 1600.0, 0.015, name="lashing"),
-        "acu": orthotropic_section(70e9, 70e9, 0.33, 26e9, 26e9, 26e9, 2700.0, 0.012, name="ACU plates"),
+        "acu": orthotropic_section(70e9, 70e9, 0.33, 26e9, 26e9, 26e9, 2700.0, 0.004, name="ACU plates"),
         "cuh": orthotropic_section(210e9, 320e9, 0.30, 80e9, 80e9, 80e9, rho_s, t_cuh, nsm=nsm_cuh,
                                    bending_ratio=6.0, name="CUH ribbed steel"),
     }
@@ -305,7 +305,7 @@ def sylda_sensors(mesh: SyldaMesh) -> Sensors:
     """
     n = mesh.n_circ
     levels = [("VEB", 0.25), ("J1", 1.25), ("Y1", 2.25), ("J2", 3.25), ("Y2", 4.25), ("J3", 5.25), ("J4", 6.45),
-              ("ACUt", 7.15), ("CUHm", 8.6), ("CUHt", 10.0)]
+              ("ACUt", 7.25), ("CUHm", 8.6), ("CUHt", 10.0)]
     labels, nodes, dirs = [], [], []
 
     def add(level: str, ring: int, az_idx, kinds: str):
@@ -322,7 +322,7 @@ def sylda_sensors(mesh: SyldaMesh) -> Sensors:
         k = mesh.ring_at(z)
         add(name, k, [eighth * i for i in range(8)], "RT")
         add(name, k, [quarter * i for i in range(4)], "Z")
-    k_acu = mesh.ring_at(0.5 * (6.95 + 7.15))
+    k_acu = mesh.ring_at(0.5 * (6.95 + 7.25))
     add("ACU", k_acu, [sixteenth * i for i in range(16)], "R")
     add("ACU", k_acu, [eighth * i for i in range(8)], "Z")
     add("C2", mesh.ring_at(5.85), [sixteenth * i for i in range(16)], "R")

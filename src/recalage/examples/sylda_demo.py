@@ -24,7 +24,7 @@ import numpy as np
 from ..cre.problem import CREProblem
 from ..cre.settings import CRESettings
 from ..io.atomic import atomic_open
-from ..reduction import ReducedCREProblem, check_reduction, reduce
+from ..reduction import ReducedCREProblem, adapt_basis, check_reduction, reduce
 from ..report import figures, tables
 from ..updating.localise import localise
 from ..updating.correct import correct
@@ -37,10 +37,12 @@ SCHEMA = "recalage.result/1"
 
 
 def _update_settings(model) -> UpdateSettings:
-    # with 1% noise on 260 channels the truth itself has xi_T of about 1.5 %: stop near it.
-    # Only stiffness parameters are corrected, as in the paper's Table 4.
+    # With 1% noise on 260 channels the truth itself has xi_T of about 1.5 %: stop near it.
+    # Only stiffness parameters are corrected, as in the paper's Table 4. delta = 0.15: the large
+    # CUH_plates substructure carries most of the (extensive) error, and with the paper's 0.8 the
+    # loop selects it alone and stalls at 5.6 % with a compensating E1 (docs/sylda.md).
     stiff = tuple(n for n in model.parameter_names if not n.startswith("M_"))
-    return UpdateSettings(delta=0.8, xi_0=1.6, max_iterations=8, min_progress=0.02, parameters=stiff)
+    return UpdateSettings(delta=0.15, xi_0=1.6, max_iterations=8, min_progress=0.02, parameters=stiff)
 
 
 def reduced_update(problem: ReducedCREProblem, settings: UpdateSettings, *, n_modes_basis: int = 20,
@@ -172,6 +174,13 @@ def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
         say(f"reduced vs full xi_T: start {c_start.xi_T_reduced:.4f} / {c_start.xi_T_full:.4f} % "
             f"({100 * c_start.relative_error:.3f} %), end {c_end.xi_T_reduced:.4f} / {c_end.xi_T_full:.4f} % "
             f"({100 * c_end.relative_error:.3f} %)")
+        if not c_end.passed:  # enrich at the final parameters (fields + responses to the corrected pieces)
+            names = sorted({n for it in res.iterations for n in it.corrected})
+            red_e, more = adapt_basis(final_problem.model, used, res.values, parameters=names or None,
+                                      settings=cre, norms=final_problem.G, tol=check_tol, max_rounds=2)
+            checks += [(f"end, enriched ({red_e.n_basis} vectors)", c) for c in more[1:]]
+            say(f"basis enriched at the end: {red_e.n_basis} vectors, reduced vs full "
+                f"{100 * more[-1].relative_error:.3f} %")
         timings["full_checks"] = time.perf_counter() - t
     red = final_problem.model
     rounds = len(bases) - 1
