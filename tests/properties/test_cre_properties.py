@@ -24,11 +24,10 @@ def test_indicators_invariant_to_scale_sign_and_phase_of_each_shape(factors):
     data = dataclasses.replace(DATA, shapes=DATA.shapes * f[None, :])
     res = CREProblem(MODEL, data).evaluate(n_model_modes=0)
     assert res.xi_T == pytest.approx(BASE.xi_T, rel=1e-6)
-    # contributions are small differences of energies: compare to 1e-6 of each mode's total
-    tol = 1e-6 * BASE.xi_r2[None, :]
-    assert np.all(np.abs(res.substructure - BASE.substructure) <= 1e-5 * np.abs(BASE.substructure) + tol)
-    tol_s = 1e-6 * BASE.sensor.sum(axis=0)[None, :]
-    assert np.all(np.abs(res.sensor - BASE.sensor) <= 1e-5 * BASE.sensor + tol_s)
+    # contributions are xi^2 / D^2 of differences of fields: the solve's round-off, ~1e-12 of D^2 on
+    # the beam (condition ~1e12), sets an absolute floor; 1e-10 leaves a margin
+    assert np.allclose(res.substructure, BASE.substructure, rtol=1e-5, atol=1e-10)
+    assert np.allclose(res.sensor, BASE.sensor, rtol=1e-5, atol=1e-10)
 
 
 @settings(max_examples=10, deadline=None)
