@@ -61,19 +61,23 @@ class _Pardiso:
     def __init__(self, a: sp.spmatrix, positive: bool, symmetric: bool):
         import pypardiso
 
-        if symmetric:
-            self.mtype = 2 if positive else -2
+        if symmetric and positive:
+            self.mtype = 2
             self.a = _with_diagonal(a)
         else:
+            # Symmetric indefinite systems (the CRE saddle point) also go through the
+            # non-symmetric LU (mtype 11): PARDISO's symmetric indefinite mode (-2) perturbs
+            # pivots, and on the beam example its solve was too poor an inverse for iterative
+            # refinement to converge (error x7 per step); mtype 11 gives a 1e-11 residual at once,
+            # for about 1.45 x the factorisation time (docs/method.md, "Solvers").
             self.mtype = 11
             self.a = sp.csr_matrix(a)
             self.a.sort_indices()
         self.solver = pypardiso.PyPardisoSolver(mtype=self.mtype)
-        if self.mtype == -2:
+        if self.mtype == 11:
             # pypardiso's set_iparm is 1-based. iparm(1)=1: use these values; (2)=2: METIS ordering;
-            # (10)=8: pivot perturbation 1e-8; (11)=1, (13)=1: scaling and weighted matching, which
-            # saddle-point systems need for accurate pivots (MKL's advice for mtype -2).
-            for i, v in ((1, 1), (2, 2), (10, 8), (11, 1), (13, 1)):
+            # (10)=13: pivot perturbation 1e-13; (11)=1, (13)=1: scaling and weighted matching.
+            for i, v in ((1, 1), (2, 2), (10, 13), (11, 1), (13, 1)):
                 self.solver.set_iparm(i, v)
         try:
             self.solver.factorize(self.a)
