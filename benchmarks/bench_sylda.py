@@ -27,7 +27,6 @@ import time
 
 
 def one_size(dof: int, full_order: bool) -> dict:
-    import numpy as np
 
     from recalage.cre import CREProblem
     from recalage.examples.sylda import sylda_example

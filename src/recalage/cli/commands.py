@@ -215,7 +215,8 @@ def demo_cmd(args) -> int:
             from ..examples.sylda_demo import run_sylda_demo
         except ImportError as exc:
             raise InputError(f"the sylda demo is not available in this build ({exc})") from None
-        return int(run_sylda_demo(dof=args.dof, out=args.out, quiet=args.quiet) or 0)
+        run_sylda_demo(dof=args.dof, out=args.out, quiet=args.quiet)  # returns the result.json dict
+        return 0
     raise InputError(f"unknown demo '{args.name}'")
 
 

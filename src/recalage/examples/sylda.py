@@ -366,6 +366,31 @@ def planted_values(model: Model, table: dict | None = None) -> dict:
     return {k: float(v[k] * f) for k, f in t.items()}
 
 
+def _canonical_pairs(shapes: np.ndarray, freqs: np.ndarray, tol: float) -> np.ndarray:
+    """A reproducible basis of each (near-)double pair: ARPACK returns any rotation of it.
+
+    For consecutive modes closer than ``tol`` (relative), the second is rotated to carry the whole
+    reading of the channel where the pair is largest (a rotation-invariant choice) and the first to
+    read zero there; signs make the largest reading positive.
+    """
+    out = shapes.copy()
+    j = 0
+    while j < out.shape[1] - 1:
+        if (freqs[j + 1] - freqs[j]) / freqs[j] < tol:
+            Y = out[:, j:j + 2]
+            r = int(np.argmax(np.einsum("ij,ij->i", Y, Y)))
+            y1, y2 = Y[r]
+            nr = np.hypot(y1, y2)
+            a = (y2 * Y[:, 0] - y1 * Y[:, 1]) / nr
+            b = (y1 * Y[:, 0] + y2 * Y[:, 1]) / nr
+            a *= np.sign(a[np.argmax(np.abs(a))])
+            out[:, j], out[:, j + 1] = a, b
+            j += 2
+        else:
+            j += 1
+    return out
+
+
 def sylda_measurements(truth: Model, sensors: Sensors, *, n_modes: int = 12, noise: float = 0.01,
                        seed: int = SEED, faults: dict | None = None, pair_tol: float = 0.01,
                        f_range=(5.0, 100.0)) -> tuple[ModalData, dict]:
@@ -421,7 +446,7 @@ def sylda_measurements(truth: Model, sensors: Sensors, *, n_modes: int = 12, noi
         raise InputError(f"the truth has only {len(keep)} usable modes in {f_range} Hz among its first {f.size}")
     keep = np.asarray(keep)
     Pi = sensors.observation(truth.dofmap)
-    shapes = np.asarray(Pi @ md.shapes[:, keep])
+    shapes = _canonical_pairs(np.asarray(Pi @ md.shapes[:, keep]), f[keep], max(pair_tol, 1e-6))
     freqs = f[keep]
     rng = np.random.default_rng(seed)
     pairs = []

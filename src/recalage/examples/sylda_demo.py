@@ -21,13 +21,12 @@ from typing import Callable
 
 import numpy as np
 
-from ..cre.problem import CREProblem
 from ..cre.settings import CRESettings
 from ..io.atomic import atomic_open
 from ..reduction import ReducedCREProblem, adapt_basis, check_reduction, reduce
 from ..report import figures, tables
-from ..updating.localise import localise
 from ..updating.correct import correct
+from ..updating.localise import localise
 from ..updating.loop import Iteration, UpdateResult, UpdateSettings, update
 from .sylda import DEFAULT_DOF, sylda_example
 
@@ -37,12 +36,13 @@ SCHEMA = "recalage.result/1"
 
 
 def _update_settings(model) -> UpdateSettings:
-    # With 1% noise on 260 channels the truth itself has xi_T of about 1.5 %: stop near it.
-    # Only stiffness parameters are corrected, as in the paper's Table 4. delta = 0.15: the large
+    # With 1% noise on 260 channels the truth itself has xi_T of 0.42-0.46 % (default CRE
+    # settings): xi_0 = 0.5 stops at that floor. Only stiffness parameters are corrected, as in
+    # the paper's Table 4. delta = 0.15: the large
     # CUH_plates substructure carries most of the (extensive) error, and with the paper's 0.8 the
     # loop selects it alone and stalls at 5.6 % with a compensating E1 (docs/sylda.md).
     stiff = tuple(n for n in model.parameter_names if not n.startswith("M_"))
-    return UpdateSettings(delta=0.15, xi_0=1.6, max_iterations=8, min_progress=0.02, parameters=stiff)
+    return UpdateSettings(delta=0.15, xi_0=0.5, max_iterations=8, min_progress=0.02, parameters=stiff)
 
 
 def reduced_update(problem: ReducedCREProblem, settings: UpdateSettings, *, n_modes_basis: int = 20,
@@ -112,7 +112,7 @@ def reduced_update(problem: ReducedCREProblem, settings: UpdateSettings, *, n_mo
     return UpdateResult(tuple(its), first.sensors, reason, values, cur), n_eval, bases
 
 
-def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
+def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None, *,
                    progress: Callable[[str], None] | None = None, quiet: bool = False,
                    settings: UpdateSettings | None = None, cre: CRESettings | None = None,
                    n_modes_basis: int = 20, check_tol: float = 0.01, full_check: bool = True,
@@ -121,8 +121,8 @@ def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
 
     Parameters
     ----------
-    dof : int
-        Target model size (28,000 by default).
+    dof : int, optional
+        Target model size (None or default: 28,000).
     out : path, optional
         Directory for result.json, report.txt and figures.
     progress : callable, optional
@@ -137,6 +137,7 @@ def run_sylda_demo(dof: int = DEFAULT_DOF, out: str | Path | None = None, *,
         Run the full-order checks at the start and the end (one full-order cost each).
     """
     say = progress or ((lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr, flush=True)))
+    dof = DEFAULT_DOF if dof is None else dof
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     kw = {} if seed is None else {"seed": seed}

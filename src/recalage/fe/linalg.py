@@ -21,7 +21,7 @@ log = logging.getLogger(__name__)
 
 SOLVERS = ("auto", "pardiso", "superlu", "dense")
 DENSE_LIMIT = 1200
-SMALL_SPARSE = 5000  # below this, single-threaded SuperLU beats PARDISO's set-up and threads
+SMALL_SPARSE = 2000  # below this, SuperLU beats PARDISO's set-up (above it, shell fill makes SuperLU slow)
 
 
 class Factorization(Protocol):
@@ -31,8 +31,22 @@ class Factorization(Protocol):
         """Solve ``A x = b`` for real or complex ``b`` of shape (n,) or (n, k)."""
 
 
+def _locate_mkl() -> None:
+    """Point pypardiso at the MKL runtime of this environment (it otherwise searches sys.prefix
+    for every new solver, about 0.3 s each)."""
+    import glob
+    import os
+    import sys
+
+    if "PYPARDISO_MKL_RT" not in os.environ:
+        hits = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")))
+        if hits:
+            os.environ["PYPARDISO_MKL_RT"] = hits[0]
+
+
 def pardiso_available() -> bool:
     """True when pypardiso imports and finds MKL."""
+    _locate_mkl()
     try:
         import pypardiso  # noqa: F401
     except Exception:  # ImportError, or MKL not found
@@ -59,6 +73,7 @@ def _with_diagonal(a: sp.spmatrix) -> sp.csr_matrix:
 
 class _Pardiso:
     def __init__(self, a: sp.spmatrix, positive: bool, symmetric: bool):
+        _locate_mkl()
         import pypardiso
 
         if symmetric and positive:
@@ -156,7 +171,7 @@ def factorize(a: sp.spmatrix, *, symmetric: bool = True, positive: bool = False,
         ``a`` is symmetric positive definite.
     solver : {"auto", "pardiso", "superlu", "dense"}
         "auto": dense LAPACK for a dense array or a sparse matrix more than 20% full (reduced
-        models); SuperLU below 5000 unknowns; else PARDISO when installed, else SuperLU.
+        models); SuperLU below 2000 unknowns; else PARDISO when installed, else SuperLU.
 
     Returns
     -------
