@@ -82,61 +82,11 @@ def run_procedure(model: Model, data: ModalData, *, cre: CRESettings | None = No
     loc0 = localise(initial, delta=(settings or UpdateSettings()).delta)
     say(f"initial model: xi_T = {initial.xi_T:.3f} % with all {data.sensors.n} channels")
     res = update(problem, settings, check=check_sensors, progress=say)
-    rep = res.sensors
-    it0 = res.iterations[0]
-    loc1 = localise(it0.result, delta=(settings or UpdateSettings()).delta)
-    final_params = res.parameters
-    init_vals = it0.values
-    parts = []
-    parts.append(tables.mode_table(initial, "Initial quality (all channels)"))
-    parts.append(tables.contribution_table(initial.sensor_labels, initial.sensor_T,
-                                           "Sensor indicator over modes (eq. 20), all channels", top=15,
-                                           what="sensor"))
-    if rep is not None:
-        if rep.actions:
-            lines = ["Defective channels:"]
-            for a in rep.actions:
-                fac = "" if a.to_dict()["factor"] is None else f", factor {a.factor:.4g}"
-                lines.append(f"  {'/'.join(a.sensors)}: {a.diagnosis} -> {a.action}{fac} (z = {a.z_before:.1f})")
-            parts.append("\n".join(lines))
-        else:
-            parts.append("Defective channels: none found")
-    parts.append(tables.contribution_table(loc0.labels, loc0.contributions,
-                                           "Localisation with all channels (eq. 15)"))
-    parts.append(tables.contribution_table(loc1.labels, loc1.contributions,
-                                           "Localisation after sensor handling (eq. 15)"))
-    parts.append(tables.history_table(res.iterations))
-    if final_params:
-        parts.append(tables.correction_table({n: init_vals[n] for n in final_params}, final_params, reference))
-    parts.append(f"xi_T: {it0.xi_T:.3f} % -> {res.final.xi_T:.3f} % ({res.stop_reason})")
+    loc1 = localise(res.iterations[0].result, delta=(settings or UpdateSettings()).delta)
+    parts = report_parts(initial, res, loc0, loc1, reference)
     text = "\n\n".join(parts)
-    summary = {
-        "schema": SCHEMA,
-        "name": name or model.name,
-        "n_dof": model.n_dof,
-        "n_modes": data.n_modes,
-        "n_sensors": data.sensors.n,
-        "settings": {"r": problem.settings.r, "gamma": problem.settings.gamma, "norm": problem.settings.norm,
-                     "norm_mass": problem.settings.norm_mass, "norm_scale": problem.settings.norm_scale,
-                     **{k: (list(v) if isinstance(v, tuple) else v)
-                        for k, v in (settings or UpdateSettings()).__dict__.items()}},
-        "defective_sensors": [] if rep is None else rep.defective,
-        "sensor_actions": [] if rep is None else [a.to_dict() for a in rep.actions],
-        "sensor_indicator_initial": {s: float(v) for s, v in zip(initial.sensor_labels, initial.sensor_T)},
-        "localization_initial": loc0.to_dict(),
-        "localization": loc1.to_dict(),
-        "xi_T_all_channels": initial.xi_T,
-        "xi_T_initial": it0.xi_T,
-        "xi_T_final": res.final.xi_T,
-        "stop_reason": res.stop_reason,
-        "iterations": [it.to_dict() for it in res.iterations],
-        "parameters": {k: float(v) for k, v in final_params.items()},
-        "initial_parameters": {k: float(init_vals[k]) for k in final_params},
-    }
-    if reference:
-        summary["reference"] = {k: float(v) for k, v in reference.items() if k in final_params}
-    if planted:
-        summary["planted"] = planted
+    summary = result_summary(name or model.name, model, data, problem.settings, settings or UpdateSettings(),
+                             initial, res, loc0, loc1, reference=reference, planted=planted)
     files = []
     if out is not None:
         out = Path(out)
@@ -151,17 +101,87 @@ def run_procedure(model: Model, data: ModalData, *, cre: CRESettings | None = No
 
         files += write_evaluation(res.final.result, model, out, prefix="final_", vtk=vtk, bdf=bdf)
         if figures_on:
-            bad = summary["defective_sensors"]
-            files.append(figures.bar_figure(out / "localization_initial.png", loc0.labels, loc0.contributions,
-                                            title="Localisation, all channels (paper Fig. 3)",
-                                            xlabel="substructure", ylabel="xi_ET^2", highlight=loc0.selected))
-            files.append(figures.bar_figure(out / "sensors.png", initial.sensor_labels, initial.sensor_T,
-                                            title="Sensor indicator (paper Fig. 4)", xlabel="sensor",
-                                            ylabel="xi_sens_T^2", highlight=bad))
-            files.append(figures.bar_figure(out / "localization.png", loc1.labels, loc1.contributions,
-                                            title="Localisation after sensor handling (paper Fig. 5)",
-                                            xlabel="substructure", ylabel="xi_ET^2", highlight=loc1.selected))
-            files.append(figures.per_mode_sensor_figure(out / "sensors_per_mode.png", initial.sensor_labels,
-                                                        initial.sensor, initial.weights, initial.mode_labels,
-                                                        title="Sensor indicator per mode (paper Fig. 6)"))
+            files += write_figures(out, initial, loc0, loc1, summary["defective_sensors"])
     return ProcedureResult(initial, res, summary, text, tuple(files))
+
+
+def report_parts(initial: CREResult, res: UpdateResult, loc0, loc1, reference: dict | None = None) -> list[str]:
+    """The printed report as a list of blocks: initial quality, sensors, localisations, Tables 3, 4, 1."""
+    rep = res.sensors
+    it0 = res.iterations[0]
+    final_params = res.parameters
+    parts = [tables.mode_table(initial, "Initial quality (all channels)"),
+             tables.contribution_table(initial.sensor_labels, initial.sensor_T,
+                                       "Sensor indicator over modes (eq. 20), all channels", top=15, what="sensor")]
+    if rep is not None:
+        if rep.actions:
+            lines = ["Defective channels:"]
+            for a in rep.actions:
+                fac = "" if a.to_dict()["factor"] is None else f", factor {a.factor:.4g}"
+                lines.append(f"  {'/'.join(a.sensors)}: {a.diagnosis} -> {a.action}{fac} (z = {a.z_before:.1f})")
+            parts.append("\n".join(lines))
+        else:
+            parts.append("Defective channels: none found")
+    parts.append(tables.contribution_table(loc0.labels, loc0.contributions, "Localisation with all channels (eq. 15)",
+                                           top=30))
+    parts.append(tables.contribution_table(loc1.labels, loc1.contributions,
+                                           "Localisation after sensor handling (eq. 15)", top=30))
+    parts.append(tables.history_table(res.iterations))
+    if final_params:
+        parts.append(tables.correction_table({n: it0.values[n] for n in final_params}, final_params, reference))
+    parts.append(f"xi_T: {it0.xi_T:.3f} % -> {res.final.xi_T:.3f} % ({res.stop_reason})")
+    return parts
+
+
+def result_summary(name: str, model: Model, data: ModalData, cre: CRESettings, settings: UpdateSettings,
+                   initial: CREResult, res: UpdateResult, loc0, loc1, *, reference: dict | None = None,
+                   planted: dict | None = None) -> dict:
+    """The content of result.json (schema ``recalage.result/1``, docs/result-json.md)."""
+    rep = res.sensors
+    it0 = res.iterations[0]
+    final_params = res.parameters
+    summary = {
+        "schema": SCHEMA,
+        "name": name,
+        "n_dof": model.n_dof,
+        "n_modes": data.n_modes,
+        "n_sensors": data.sensors.n,
+        "settings": {"r": cre.r, "gamma": cre.gamma, "norm": cre.norm, "norm_mass": cre.norm_mass,
+                     "norm_scale": cre.norm_scale,
+                     **{k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}},
+        "defective_sensors": [] if rep is None else rep.defective,
+        "sensor_actions": [] if rep is None else [a.to_dict() for a in rep.actions],
+        "sensor_indicator_initial": {s: float(v) for s, v in zip(initial.sensor_labels, initial.sensor_T)},
+        "localization_initial": loc0.to_dict(),
+        "localization": loc1.to_dict(),
+        "xi_T_all_channels": initial.xi_T,
+        "xi_T_initial": it0.xi_T,
+        "xi_T_final": res.final.xi_T,
+        "stop_reason": res.stop_reason,
+        "iterations": [it.to_dict() for it in res.iterations],
+        "parameters": {k: float(v) for k, v in final_params.items()},
+        "initial_parameters": {k: float(it0.values[k]) for k in final_params},
+    }
+    if reference:
+        summary["reference"] = {k: float(v) for k, v in reference.items() if k in final_params}
+    if planted:
+        summary["planted"] = planted
+    return summary
+
+
+def write_figures(out: Path, initial: CREResult, loc0, loc1, defective) -> list[Path]:
+    """The paper's Figs. 3-6 as PNG files in ``out``."""
+    return [
+        figures.bar_figure(out / "localization_initial.png", loc0.labels, loc0.contributions,
+                           title="Localisation, all channels (paper Fig. 3)", xlabel="substructure",
+                           ylabel="xi_ET^2", highlight=loc0.selected),
+        figures.bar_figure(out / "sensors.png", initial.sensor_labels, initial.sensor_T,
+                           title="Sensor indicator (paper Fig. 4)", xlabel="sensor", ylabel="xi_sens_T^2",
+                           highlight=defective),
+        figures.bar_figure(out / "localization.png", loc1.labels, loc1.contributions,
+                           title="Localisation after sensor handling (paper Fig. 5)", xlabel="substructure",
+                           ylabel="xi_ET^2", highlight=loc1.selected),
+        figures.per_mode_sensor_figure(out / "sensors_per_mode.png", initial.sensor_labels, initial.sensor,
+                                       initial.weights, initial.mode_labels,
+                                       title="Sensor indicator per mode (paper Fig. 6)"),
+    ]

@@ -24,15 +24,14 @@ import numpy as np
 from ..cre.settings import CRESettings
 from ..io.atomic import atomic_open
 from ..reduction import ReducedCREProblem, adapt_basis, check_reduction, reduce
-from ..report import figures, tables
 from ..updating.correct import correct
 from ..updating.localise import localise
 from ..updating.loop import Iteration, UpdateResult, UpdateSettings, update
+from ..workflow import report_parts, result_summary, write_figures
 from .sylda import DEFAULT_DOF, sylda_example
 
 log = logging.getLogger(__name__)
 
-SCHEMA = "recalage.result/1"
 
 
 def _update_settings(model) -> UpdateSettings:
@@ -161,7 +160,6 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
     loc0 = localise(initial, delta=s.delta)
     say(f"initial model: xi_T = {initial.xi_T:.3f} % with all {data.sensors.n} channels")
     res, n_eval, bases = reduced_update(problem, s, n_modes_basis=n_modes_basis, progress=say)
-    rep = res.sensors
     timings["update"] = time.perf_counter() - t
     checks = []
     final_problem = res.problem
@@ -189,25 +187,10 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
     it0 = res.iterations[0]
     loc1 = localise(it0.result, delta=s.delta)
     final_params = res.parameters
-    init_vals = dict(zip(model.parameter_names, model.values))
     planted = ex.planted
     reference = {k: v for k, v in planted["parameters"].items()}
-    parts = [tables.mode_table(initial, "Initial quality (all channels)"),
-             tables.contribution_table(initial.sensor_labels, initial.sensor_T,
-                                       "Sensor indicator over modes (eq. 20), all channels", top=15, what="sensor")]
-    if rep is not None and rep.actions:
-        lines = ["Defective channels:"]
-        for a in rep.actions:
-            fac = "" if a.to_dict()["factor"] is None else f", factor {a.factor:.4g}"
-            lines.append(f"  {'/'.join(a.sensors)}: {a.diagnosis} -> {a.action}{fac} (z = {a.z_before:.1f})")
-        parts.append("\n".join(lines))
-    else:
-        parts.append("Defective channels: none found")
-    parts.append(tables.contribution_table(loc1.labels, loc1.contributions,
-                                           "Localisation after sensor handling (eq. 15)", top=12))
-    parts.append(tables.history_table(res.iterations))
-    if final_params:
-        parts.append(tables.correction_table({n: init_vals[n] for n in final_params}, final_params, reference))
+    parts = report_parts(initial, res, loc0, loc1, reference)
+    parts.pop()  # the closing xi_T line comes after the SYLDA-specific blocks
     missed = [k for k in reference if k not in final_params]
     if missed:
         parts.append("Planted but not corrected: " + ", ".join(missed))
@@ -218,41 +201,22 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
     parts.append("Timings [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
     text = "\n\n".join(parts)
     say(text)
-    summary = {
-        "schema": SCHEMA,
-        "name": "sylda",
-        "n_dof": model.n_dof,
+    summary = result_summary("sylda", model, data, cre, s, initial, res, loc0, loc1, reference=reference,
+                             planted={"defective_sensors": list(planted["defective_sensors"]),
+                                      "parameters": {k: float(v) for k, v in planted["parameters"].items()},
+                                      "sensor_faults": {k: float(v) for k, v in planted["sensor_faults"].items()},
+                                      "rotated_pairs": planted["rotated_pairs"]})
+    summary["reference"] = {k: float(v) for k, v in reference.items()}
+    summary.update({
         "n_elements": model.elements.n,
         "n_substructures": len(model.substructures),
         "n_parameters": len(model.parameters),
-        "n_modes": data.n_modes,
-        "n_sensors": data.sensors.n,
-        "settings": {"r": cre.r, "gamma": cre.gamma, "norm": cre.norm, "norm_mass": cre.norm_mass,
-                     "norm_scale": cre.norm_scale,
-                     **{k: (list(v) if isinstance(v, tuple) else v) for k, v in s.__dict__.items()}},
-        "defective_sensors": [] if rep is None else rep.defective,
-        "sensor_actions": [] if rep is None else [a.to_dict() for a in rep.actions],
-        "sensor_indicator_initial": {k: float(v) for k, v in zip(initial.sensor_labels, initial.sensor_T)},
-        "localization_initial": loc0.to_dict(),
-        "localization": loc1.to_dict(),
-        "xi_T_all_channels": initial.xi_T,
-        "xi_T_initial": it0.xi_T,
-        "xi_T_final": res.final.xi_T,
-        "stop_reason": res.stop_reason,
-        "iterations": [it.to_dict() for it in res.iterations],
-        "parameters": {k: float(v) for k, v in final_params.items()},
-        "initial_parameters": {k: float(init_vals[k]) for k in final_params},
-        "reference": {k: float(v) for k, v in reference.items()},
-        "planted": {"defective_sensors": list(planted["defective_sensors"]),
-                    "parameters": {k: float(v) for k, v in planted["parameters"].items()},
-                    "sensor_faults": {k: float(v) for k, v in planted["sensor_faults"].items()},
-                    "rotated_pairs": planted["rotated_pairs"]},
         "n_cost_evaluations": n_eval,
         "reduction": {"n_basis": red.n_basis, "families": red.families, "bases_per_iteration": bases,
                       "rebuilds": rounds,
                       "checks": [dict(c.to_dict(), at=name) for name, c in checks]},
         "timings_s": timings,
-    }
+    })
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -261,15 +225,7 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
         with atomic_open(out / "report.txt") as fh:
             fh.write(text + "\n")
         if figures_on:
-            figures.bar_figure(out / "localization_initial.png", loc0.labels, loc0.contributions,
-                               title="SYLDA: localisation, all channels", xlabel="substructure",
-                               ylabel="xi_ET^2", highlight=loc0.selected)
-            figures.bar_figure(out / "sensors.png", initial.sensor_labels, initial.sensor_T,
-                               title="SYLDA: sensor indicator", xlabel="sensor", ylabel="xi_sens_T^2",
-                               highlight=summary["defective_sensors"])
-            figures.bar_figure(out / "localization.png", loc1.labels, loc1.contributions,
-                               title="SYLDA: localisation after sensor handling", xlabel="substructure",
-                               ylabel="xi_ET^2", highlight=loc1.selected)
+            write_figures(out, initial, loc0, loc1, summary["defective_sensors"])
         say(f"wrote {out / 'result.json'}")
     return summary
 
