@@ -197,11 +197,11 @@ class CREProblem:
         """The same problem with other data (e.g. after a sensor correction); norms recomputed."""
         return CREProblem(self.model, data, self.settings, executor=self.executor, progress=self.progress)
 
-    def _solve(self, values, gradient: bool, elements: bool) -> list[ModeSolution]:
+    def _solve(self, values, gradient: bool, elements: bool, KM=None) -> list[ModeSolution]:
         m = self.model
         v = m._values(values)
         theta = m.theta(v)
-        K, M = m._k_sum(theta.k), m._m_sum(theta.m)
+        K, M = (m._k_sum(theta.k), m._m_sum(theta.m)) if KM is None else KM
         s = self.settings
         tasks = [(m, theta, K, M, self.Pi, self.G[j], self.ut[:, j], float(self.data.omega[j]), s.c, s.gamma)
                  for j in range(self.data.n_modes)]
@@ -225,7 +225,8 @@ class CREProblem:
         """
         m = self.model
         v = m._values(values)
-        sols = self._solve(v, gradient=False, elements=m.elements is not None)
+        K, M = m.stiffness(v), m.mass(v)
+        sols = self._solve(v, gradient=False, elements=m.elements is not None, KM=(K, M))
         D2 = np.array([s.D2 for s in sols])
         sub = np.column_stack([m.substructure_sum(s.piece_k, "K") + m.substructure_sum(s.piece_m, "M")
                                for s in sols]) / D2
@@ -239,7 +240,7 @@ class CREProblem:
         n_mod = self.data.n_modes + max(4, self.data.n_modes // 2) if n_model_modes is None else n_model_modes
         corr = None
         if n_mod:
-            mm = modes(m._k_sum(m.theta(v).k), m._m_sum(m.theta(v).m), min(n_mod, m.n_dof),
+            mm = modes(K, M, min(n_mod, m.n_dof),
                        solver=self.settings.solver if self.settings.solver != "dense" else "auto")
             corr = correlate(self.Pi @ mm.shapes, mm.frequencies_hz, self.data)
         return CREResult(
