@@ -95,6 +95,13 @@ class BdfResult:
 
 
 # --------------------------------------------------------------------------- pyNastran reading
+def model_and_frames(model, frames=None):
+    """(Model, node DOF frames) from a Model or a BdfResult (whose CD frames are the default)."""
+    if isinstance(model, BdfResult):
+        return model.model, (model.node_frames if frames is None else frames)
+    return model, frames
+
+
 def load_deck(path: str | os.PathLike, *, xref: bool = True):
     """Read a deck with pyNastran (quiet); any parser failure becomes an InputError naming the file."""
     p = Path(path)

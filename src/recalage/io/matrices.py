@@ -41,6 +41,14 @@ def _spec(path) -> tuple[Path, str | None]:
     return Path(s), None
 
 
+def _existing(path, name: str | None) -> tuple[Path, str | None, str]:
+    """(path, variable name, lower-case suffix) of an input file that must exist."""
+    p, var = _spec(path)
+    if not p.is_file():
+        raise InputError("file does not exist", source=str(p))
+    return p, name or var, p.suffix.lower()
+
+
 def _loadmat(p: Path) -> dict:
     import scipy.io
 
@@ -69,11 +77,7 @@ def _pick(d: Mapping, name: str | None, p: Path, what: str):
 
 def read_matrix(path, name: str | None = None) -> sp.csr_matrix:
     """A sparse matrix from a file (see the module docstring); ``path`` may be ``"file.mat:NAME"``."""
-    p, var = _spec(path)
-    name = name or var
-    if not p.is_file():
-        raise InputError("file does not exist", source=str(p))
-    suf = p.suffix.lower()
+    p, name, suf = _existing(path, name)
     try:
         if suf == ".mtx":
             import scipy.io
@@ -162,11 +166,7 @@ def read_text_table(path) -> tuple[list[str] | None, np.ndarray]:
 
 def read_array(path, name: str | None = None) -> np.ndarray:
     """A dense array from ``.npy``, ``.npz``, ``.mat`` (``"file:NAME"``) or a text/CSV table."""
-    p, var = _spec(path)
-    name = name or var
-    if not p.is_file():
-        raise InputError("file does not exist", source=str(p))
-    suf = p.suffix.lower()
+    p, name, suf = _existing(path, name)
     try:
         if suf == ".npy":
             return np.load(str(p), allow_pickle=False)

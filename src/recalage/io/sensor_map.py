@@ -158,14 +158,12 @@ def modal_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | N
     -------
     ModalData
     """
-    from .bdf import BdfResult
+    from .bdf import model_and_frames
     from .uff import UffContent, read_uff
 
     content = uff if isinstance(uff, UffContent) else read_uff(uff)
     source = content.source
-    if isinstance(model, BdfResult):
-        frames = model.node_frames if frames is None else frames
-        model = model.model
+    model, frames = model_and_frames(model, frames)
     dm = model.dofmap
     geo = content if geometry is None else (geometry if isinstance(geometry, UffContent) else read_uff(geometry))
     ms = list(content.modes)

@@ -484,11 +484,9 @@ def write_uff(path: str | os.PathLike, modal, node_xyz: dict | None = None, *, m
     import pyuff
 
     from .atomic import atomic_path
-    from .bdf import BdfResult
+    from .bdf import model_and_frames
 
-    if isinstance(model, BdfResult):
-        frames = model.node_frames if frames is None else frames
-        model = model.model
+    model, frames = model_and_frames(model, frames)
     sens = modal.sensors
     dirs = sens.directions
     if frames is not None:

@@ -73,11 +73,9 @@ def write_vtu(path: str | os.PathLike, model, *, element_values: Mapping[str, np
     import meshio
 
     from .atomic import atomic_path
-    from .bdf import BdfResult
+    from .bdf import model_and_frames
 
-    if isinstance(model, BdfResult):
-        frames = model.node_frames if frames is None else frames
-        model = model.model
+    model, frames = model_and_frames(model, frames)
     dm = model.dofmap
     pts = np.asarray(dm.coords, float)
     et = model.elements
