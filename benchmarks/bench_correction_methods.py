@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from recalage.examples.sylda import sylda_example
-from recalage.examples.sylda_demo import _update_settings, reduced_update
+from recalage.sylda_demo import _update_settings, reduced_update
 from recalage.reduction import AdaptiveBasis
 
 

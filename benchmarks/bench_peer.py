@@ -180,7 +180,7 @@ def main() -> None:
     ap.add_argument("--dof", type=int, default=28_000)
     a = ap.parse_args()
     from recalage.examples.sylda import sylda_example
-    from recalage.examples.sylda_demo import _update_settings, reduced_update
+    from recalage.sylda_demo import _update_settings, reduced_update
     from recalage.reduction import AdaptiveBasis
 
     ex = sylda_example(a.dof)

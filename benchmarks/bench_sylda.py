@@ -66,7 +66,7 @@ def one_size(dof: int, full_order: bool) -> dict:
 
     from recalage.cre import CREProblem
     from recalage.examples.sylda import sylda_example
-    from recalage.examples.sylda_demo import _update_settings, reduced_update
+    from recalage.sylda_demo import _update_settings, reduced_update
     from recalage.fe.eigen import modes
     from recalage.reduction import AdaptiveBasis, check_reduction
 

@@ -59,7 +59,7 @@ def build_fixtures(d: Path) -> dict:
     from recalage.examples.registry import load_example
     from recalage.fe.eigen import modes
     from recalage.io.bdf import read_bdf
-    from recalage.io.study import export_example
+    from recalage.study import export_example
 
     d.mkdir(parents=True, exist_ok=True)
     sets: dict[str, dict[str, bytes]] = {}
@@ -371,7 +371,7 @@ def _api(family: str, d: Path, target: str) -> Outcome:
     try:
         if family.startswith("study"):
             from recalage.cre.problem import CREProblem
-            from recalage.io.study import load_study
+            from recalage.study import load_study
 
             st = load_study(d / "study.toml")
             bad = non_finite(st.data) or non_finite(st.model.values)

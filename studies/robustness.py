@@ -252,7 +252,7 @@ def main(argv=None):
     for kind in a.cases:
         if kind == "sylda":
             raise SystemExit("the sylda case is not written yet (docs/robustness.md, SYLDA): run "
-                             "recalage.examples.sylda_demo.run_sylda_demo(dof, seed=...) per draw")
+                             "recalage.sylda_demo.run_sylda_demo(dof, seed=...) per draw")
         elif kind == "modelform":
             from model_form import model_form_runs  # noqa: PLC0415
 

@@ -256,7 +256,7 @@ def main(argv=None) -> int:
     if not a.no_correct:
         direct_correction(ex, names)
     if a.demo:
-        from recalage.examples.sylda_demo import run_sylda_demo
+        from recalage.sylda_demo import run_sylda_demo
         t = _clock()
         s = run_sylda_demo(a.dof, a.out, quiet=True, full_check=False, figures_on=False)
         print(f"\ndemo ({_since(t)}): defective {s.get('defective_sensors')}, xi_T final {s.get('xi_T_final')}")

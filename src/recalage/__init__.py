@@ -43,7 +43,7 @@ _EXPORTS = {
     "CostResult": "recalage.cre",
     "update": "recalage.updating", "UpdateSettings": "recalage.updating", "UpdateResult": "recalage.updating",
     "reduce": "recalage.reduction", "ReducedCREProblem": "recalage.reduction", "AdaptiveBasis": "recalage.reduction",
-    "load_study": "recalage.io.study", "load_example": "recalage.examples.registry",
+    "load_study": "recalage.study", "load_example": "recalage.examples.registry",
 }
 
 __all__ = sorted(_EXPORTS) + ["InputError", "ModelError", "RecalageError", "__version__"]

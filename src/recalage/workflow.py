@@ -3,7 +3,7 @@
 Used by ``recalage demo`` and ``recalage run``. ``result.json`` (schema ``recalage.result/1``,
 docs/result-json.md) and the other outputs are staged and published as one set
 (:class:`recalage.io.outputs.OutputSet`); the loop is checkpointed after every iteration
-(:class:`recalage.io.checkpoint.Checkpoint`) so that ``resume=True`` continues a killed run.
+(:class:`recalage.checkpoint.Checkpoint`) so that ``resume=True`` continues a killed run.
 """
 
 from __future__ import annotations
@@ -123,7 +123,7 @@ def _settings_dict(cre: CRESettings, settings: UpdateSettings, noise=None) -> di
 
 def _checkpoint(outset, model, data, problem, settings, check_sensors, inputs, resume, noise, say):
     """(Checkpoint, LoopState to resume from or None) of a run publishing into ``outset``."""
-    from .io.checkpoint import Checkpoint, fingerprint
+    from .checkpoint import Checkpoint, fingerprint
 
     files = [p for item in inputs for p in ([item[1]] if isinstance(item, tuple) else [item]) if p is not None]
     ckpt = Checkpoint(outset.control, fingerprint(model, data, _settings_dict(problem.settings, settings, noise)

@@ -23,9 +23,9 @@ import pytest
 from recalage.cre.problem import CREProblem
 from recalage.errors import InputError
 from recalage.examples.registry import beam_case
-from recalage.io.checkpoint import Checkpoint, fingerprint
+from recalage.checkpoint import Checkpoint, fingerprint
 from recalage.io.outputs import MANIFEST, check_outputs, read_manifest, recover
-from recalage.io.study import export_example
+from recalage.study import export_example
 from recalage.updating.loop import UpdateSettings, update
 
 # the beam example with a low target and a wide selection: three iterations, the third without

@@ -202,7 +202,7 @@ def test_cli_modes_on_a_hostile_deck(work, tmp_path):
 
 
 def test_study_with_a_hostile_deck(work, tmp_path):
-    from recalage.io.study import load_study
+    from recalage.study import load_study
     from recalage.io.uff import write_uff
     from recalage.measurement import ModalData, Sensors
     from recalage.fe import modes

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from io_helpers import DATA
 from recalage.errors import InputError
 from recalage.io.bdf import read_bdf
-from recalage.io.study import export_example, load_study
+from recalage.study import export_example, load_study
 from recalage.io.uff import read_uff
 
 FUZZ = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)

@@ -13,7 +13,7 @@ from recalage.cre.problem import CREProblem
 from recalage.cre.settings import CRESettings
 from recalage.errors import InputError, ModelError, RecalageError
 from recalage.examples.registry import load_example
-from recalage.io.study import export_example, load_study
+from recalage.study import export_example, load_study
 from recalage.measurement import ModalData, Sensors
 from recalage.updating.loop import UpdateSettings
 

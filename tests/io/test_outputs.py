@@ -11,7 +11,7 @@ import pytest
 from recalage.errors import InputError
 from recalage.io import outputs as O
 from recalage.io.outputs import MANIFEST, OutputSet, check_outputs, read_manifest
-from recalage.io.study import export_example
+from recalage.study import export_example
 
 
 def _publish(d, files: dict, **kw):

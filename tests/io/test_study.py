@@ -12,7 +12,7 @@ from recalage.errors import InputError
 from recalage.examples.registry import load_example
 from recalage.fe import modes
 from recalage.io.bdf import read_bdf
-from recalage.io.study import export_example, load_study
+from recalage.study import export_example, load_study
 from recalage.io.uff import write_uff
 from recalage.measurement import ModalData, Sensors
 
@@ -147,7 +147,7 @@ def test_documented_complete_example_uses_only_valid_keys():
     import tomllib
     from pathlib import Path
 
-    from recalage.io.study import check_keys
+    from recalage.study import check_keys
 
     doc = Path(__file__).resolve().parents[2] / "docs" / "study-file.md"
     block = re.search(r"```toml\n(.*?)```", doc.read_text(), re.S).group(1)

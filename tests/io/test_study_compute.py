@@ -4,7 +4,7 @@ import pytest
 
 from recalage.cli.commands import _compute_settings, resolve
 from recalage.errors import InputError
-from recalage.io.study import export_example, load_study
+from recalage.study import export_example, load_study
 
 
 @pytest.fixture()

@@ -9,7 +9,7 @@ import pytest
 
 from recalage.cli.commands import _xi_0_arg
 from recalage.errors import InputError
-from recalage.io.study import export_example, load_study
+from recalage.study import export_example, load_study
 
 
 def test_npz_std_is_carried_and_xi_0_auto(tmp_path):

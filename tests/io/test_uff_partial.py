@@ -128,7 +128,7 @@ def test_real_files_skip_nothing(path):
 
 def test_strict_study_key_and_cli_flag(tmp_path):
     from recalage.cli.main import main
-    from recalage.io.study import load_study
+    from recalage.study import load_study
 
     m, p = _beam_file(tmp_path)
     (tmp_path / "beam.uff").write_text(p.read_text() + "    -1\n  9999\nX\n    -1\n")

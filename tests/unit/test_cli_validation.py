@@ -74,7 +74,7 @@ def test_print_json_is_strict():
 
 
 def test_drop_unobservable_flag(tmp_path, capsys):
-    from recalage.io.study import export_example
+    from recalage.study import export_example
 
     export_example("beam", tmp_path)
     with np.load(tmp_path / "test.npz") as z:

@@ -44,7 +44,7 @@ def resolve(spec: str, *, need_data: bool, strict: bool | None = None,
             raise InputError(f"{spec}: no such file (give a study file, a Nastran deck or example:NAME)")
         suffix = path.suffix.lower()
         if suffix == ".toml":
-            from ..io.study import load_study
+            from ..study import load_study
 
             from ..report.provenance import study_inputs
 
@@ -398,7 +398,7 @@ def demo_cmd(args) -> int:
         return _run_source(src, args, args.out, command="demo beam-frf")
     if args.name == "sylda":
         try:
-            from ..examples.sylda_demo import run_sylda_demo
+            from ..sylda_demo import run_sylda_demo
         except ImportError as exc:
             raise InputError(f"the sylda demo is not available in this build ({exc})") from None
         from ..compute import compute_executor
@@ -427,7 +427,7 @@ def example_cmd(args) -> int:
         return 0
     if not args.name or not args.directory:
         raise InputError("usage: recalage example export NAME DIR")
-    from ..io.study import export_example
+    from ..study import export_example
 
     for f in export_example(args.name, args.directory, force=args.force):
         _print(f"wrote {f}")

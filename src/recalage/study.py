@@ -20,11 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from ..cre.settings import CRESettings
-from ..updating.loop import UpdateSettings
-from ..cre.checks import check_parameters
-from ..errors import InputError, ModelError
-from ..measurement import ModalData, Sensors
+from .cre.settings import CRESettings
+from .updating.loop import UpdateSettings
+from .cre.checks import check_parameters
+from .errors import InputError, ModelError
+from .measurement import ModalData, Sensors
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": 0.0254, "ft": 0.3048}
 FREQUENCY_UNITS = ("Hz", "rad/s")
@@ -136,14 +136,14 @@ class StudySettings:
 
     def cre_settings(self):
         """The :class:`recalage.cre.settings.CRESettings` of these values."""
-        from ..cre.settings import CRESettings
+        from .cre.settings import CRESettings
 
         return CRESettings(r=self.r, gamma=self.gamma, norm=self.norm, norm_mass=self.norm_mass,
                            norm_scale=self.norm_scale)
 
     def update_settings(self):
         """The :class:`recalage.updating.loop.UpdateSettings` of these values."""
-        from ..updating.loop import UpdateSettings
+        from .updating.loop import UpdateSettings
 
         return UpdateSettings(delta=self.delta, xi_0=self.xi_0, max_iterations=self.max_iterations,
                               min_progress=self.min_progress, include=tuple(self.include),
@@ -259,7 +259,7 @@ def _choice(ctx, value, choices, key):
 
 # ----------------------------------------------------------------------------- model and test
 def _parameter_specs(ctx: _Ctx, entries: list):
-    from ..model import ParameterSpec
+    from .model import ParameterSpec
 
     specs = []
     for i, e in enumerate(entries):
@@ -323,7 +323,7 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
     if src == "bdf":
         if "path" not in m:
             raise ctx.err("model.path is required for source = 'bdf'")
-        from .bdf import read_bdf
+        from .io.bdf import read_bdf
 
         subs = m.get("substructures")
         if subs is not None:
@@ -336,8 +336,8 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
     elif src == "matrices":
         if "k" not in m or "m" not in m and "m0" not in m:
             raise ctx.err("model.k and model.m are required for source = 'matrices'")
-        from ..model.from_matrices import model_from_matrices
-        from .matrices import read_dof_labels, read_matrix
+        from .model.from_matrices import model_from_matrices
+        from .io.matrices import read_dof_labels, read_matrix
 
         def mat(v, key):
             p = str(v)
@@ -360,7 +360,7 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
                                     parameters=_parameter_specs(ctx, params) if params else "factors",
                                     name=Path(ctx.path).stem)
     else:
-        from ..examples.registry import load_example
+        from .examples.registry import load_example
 
         if "example" not in m:
             raise ctx.err("model.example is required for source = 'example'")
@@ -376,7 +376,7 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
 
 
 def _read_sensor_table(ctx, path: Path) -> Sensors:
-    from .sensor_map import parse_direction
+    from .io.sensor_map import parse_direction
 
     labels, nodes, dirs = [], [], []
     for i, raw in enumerate(path.read_text(errors="replace").splitlines(), 1):
@@ -423,7 +423,7 @@ def _npz_array(arrays: dict, key: str, p: Path, ndim: tuple[int, ...], kinds: st
 def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarray | None]:
     """Frequencies, shapes, sensors and reading std (or None) of a test .npz (docs/study-file.md); errors
     name the file and key."""
-    from .matrices import sensors_from_dofs
+    from .io.matrices import sensors_from_dofs
 
     try:
         with np.load(p, allow_pickle=False) as z:
@@ -477,7 +477,7 @@ def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarr
 
 def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: str,
                strict: bool | None = None, drop_unobservable: bool | None = None) -> ModalData:
-    from .matrices import read_array, read_modal_arrays, sensors_from_dofs
+    from .io.matrices import read_array, read_modal_arrays, sensors_from_dofs
 
     _check_table(ctx, t, SCHEMA["test"], "test")
     _check_table(ctx, sens, SCHEMA["sensors"], "sensors")
@@ -515,8 +515,8 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
         if "quantity" in t and t["quantity"] != data.quantity:
             raise ctx.err(f"test.quantity = '{t['quantity']}' but the example's modes are in {data.quantity}")
     elif src == "uff":
-        from .sensor_map import modal_data_from_uff
-        from .uff import read_uff
+        from .io.sensor_map import modal_data_from_uff
+        from .io.uff import read_uff
 
         if "path" not in t:
             raise ctx.err("test.path is required for source = 'uff'")
@@ -593,7 +593,7 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
             fr = bdf.node_frames[bdf.model.dofmap.node_index(sensors.nodes)]
             d = np.einsum("nji,nj->ni", fr, sensors.directions)
             data = dataclasses.replace(data, sensors=dataclasses.replace(sensors, directions=d))
-        from .sensor_map import check_duplicates
+        from .io.sensor_map import check_duplicates
 
         check_duplicates(data.sensors.nodes, data.sensors.directions, data.sensors.rotational,
                          data.sensors.labels, str(ctx.path))
@@ -778,9 +778,9 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
         Files written: ``study.toml``, ``test.npz`` (exact data), ``test.uff`` (the same modes as
         UFF 15 + 55, for other tools).
     """
-    from ..examples.registry import load_example
-    from .atomic import atomic_path, write_text
-    from .uff import write_uff
+    from .examples.registry import load_example
+    from .io.atomic import atomic_path, write_text
+    from .io.uff import write_uff
 
     ex = load_example(name)
     if ex.data is None:

@@ -18,15 +18,15 @@ from pathlib import Path
 from typing import Callable
 
 
-from ..cre.problem import CREProblem
-from ..cre.settings import CRESettings
-from ..progress import ProgressHooks
-from ..io.atomic import atomic_open
-from ..reduction import AdaptiveBasis, ReducedCREProblem, adapt_basis, check_reduction
-from ..updating.localise import localise
-from ..updating.loop import UpdateResult, UpdateSettings, update
-from ..workflow import report_parts, result_summary, write_html_report
-from .sylda import DEFAULT_DOF, sylda_example
+from .cre.problem import CREProblem
+from .cre.settings import CRESettings
+from .progress import ProgressHooks
+from .io.atomic import atomic_open
+from .reduction import AdaptiveBasis, ReducedCREProblem, adapt_basis, check_reduction
+from .updating.localise import localise
+from .updating.loop import UpdateResult, UpdateSettings, update
+from .workflow import report_parts, result_summary, write_html_report
+from .examples.sylda import DEFAULT_DOF, sylda_example
 
 log = logging.getLogger(__name__)
 
@@ -201,11 +201,11 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
         "noise_floor": {**summary.get("noise_floor", {}), "xi_T": float(floor), "what": "xi_T of the planted truth on the same data (defective "
                         "channels corrected as the sensor check did) and norms, reduced basis rebuilt there"},
     })
-    from ..report.export import strict_json
+    from .report.export import strict_json
 
     summary_json = strict_json(summary, "result.json", indent=2)  # nothing written unless finite
     if out is not None:  # published as one set (recalage.io.outputs)
-        from ..io.outputs import OutputSet
+        from .io.outputs import OutputSet
 
         with OutputSet(out, info={"command": "demo sylda", "name": "sylda"}) as o:
             with atomic_open(o.staging / "result.json") as fh:

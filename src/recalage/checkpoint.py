@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from .atomic import atomic_path
+from .errors import InputError
+from .io.atomic import atomic_path
 
 log = logging.getLogger(__name__)
 
@@ -39,13 +39,13 @@ _SKIP = {("Iteration", "result"), ("SensorReport", "results")}
 
 
 def _types() -> dict:
-    from ..measurement.frf_data import FRFData
-    from ..measurement.modal_data import ModalData, Sensors
-    from ..updating.correct import Correction
-    from ..updating.localise import Localisation
-    from ..updating.loop import Iteration, LoopState
-    from ..updating.sensors import SensorAction, SensorReport, SensorScores
-    from ..updating.support import Support
+    from .measurement.frf_data import FRFData
+    from .measurement.modal_data import ModalData, Sensors
+    from .updating.correct import Correction
+    from .updating.localise import Localisation
+    from .updating.loop import Iteration, LoopState
+    from .updating.sensors import SensorAction, SensorReport, SensorScores
+    from .updating.support import Support
 
     return {c.__name__: c for c in (LoopState, Iteration, SensorReport, SensorScores, SensorAction, ModalData, Sensors,
                                     FRFData, Localisation, Correction, Support)}
@@ -132,7 +132,7 @@ def fingerprint(model, data, settings: dict, files=()) -> dict:
     files : iterable of path
         Input files (the study file and the files it names).
     """
-    from .outputs import sha256
+    from .io.outputs import sha256
 
     hm = hashlib.sha256()
     theta = model.theta()
