@@ -105,7 +105,29 @@ def build_fixtures(d: Path) -> dict:
     for i, name in enumerate(sorted(p.name for p in (DATA / "uff").glob("*.uff"))):
         sets[f"uff-{i}"] = {"test.uff": (DATA / "uff" / name).read_bytes()}
     sets["cli"] = dict(sets["study-npz"])
+    # FRFs (UFF 58 ASCII and 58b binary) of the beam-frf example, read onto its model
+    from recalage.io.uff_frf import write_frf_uff
+
+    ex = frf_example()
+    dm = ex.model.dofmap
+    xyz = {int(n): np.pad(np.asarray(c, float), (0, 3 - len(c))) for n, c in zip(dm.node_ids, dm.coords)}
+    for fam, binary in (("frf-58", False), ("frf-58b", True)):
+        write_frf_uff(d / f"{fam}.uff", ex.data, xyz, binary=binary)
+        sets[fam] = {"test.uff": (d / f"{fam}.uff").read_bytes()}
+    sets["cli-frf"] = {}
     return sets
+
+
+_FRF = []
+
+
+def frf_example():
+    """The beam-frf example (model with loss factors, FRF data), built once per process."""
+    if not _FRF:
+        from recalage.examples.registry import load_example
+
+        _FRF.append(load_example("beam-frf"))
+    return _FRF[0]
 
 
 ENTRY = {"study-npz": "study.toml", "study-uff": "study.toml", "study-csv": "study.toml", "study-bdf": "study.toml",
@@ -276,6 +298,31 @@ def cli_argv(rng: random.Random, d: Path) -> list[str]:
     return argv
 
 
+def cli_frf_argv(rng: random.Random, d: Path) -> list[str]:
+    """A command line on the FRF example (``example:beam-frf``) with hostile option values."""
+    src = "example:beam-frf"
+    cmd = rng.choice(["evaluate", "evaluate", "sensors", "sensors", "modes", "run", "example"])
+    if cmd == "modes":
+        return ["modes", src, "--json", "--n", rng.choice(ARGS["--n"])]
+    if cmd == "example":
+        return ["example", "export", "beam-frf", rng.choice([str(d), str(d / "new")])]
+    argv = [cmd, src]
+    opts = ["--r", "--gamma", "--norm-scale"] + (["--top"] if cmd != "run" else ["--delta", "--xi-0",
+                                                                                  "--max-iterations"])
+    for o in rng.sample(opts, rng.randint(1, 2)):
+        v = rng.choice(ARGS[o])
+        if o == "--max-iterations" and v not in ("-1", "a", "1e3", "99999999999999999999"):
+            v = rng.choice(["0", "1"])  # a valid count: keep the case short
+        argv += [o, v]
+    if cmd == "run":
+        argv += ["--quiet", "--no-figures", "--out", str(d / "out")]
+        if "--max-iterations" not in argv:
+            argv += ["--max-iterations", "1"]
+    else:
+        argv.append("--json")
+    return argv
+
+
 def make_case(family: str, seed: int, d: Path, sets: dict) -> tuple[str, list[str] | None]:
     """Write the mutated case into ``d``; returns (mutated file, argv or None for the API)."""
     rng = random.Random(f"{family}:{seed}")
@@ -284,6 +331,8 @@ def make_case(family: str, seed: int, d: Path, sets: dict) -> tuple[str, list[st
         (d / name).write_bytes(content)
     if family == "cli":
         return "argv", cli_argv(rng, d)
+    if family == "cli-frf":
+        return "argv", cli_frf_argv(rng, d)
     target = rng.choice(sorted(files)) if family.startswith("study") and rng.random() < 0.5 else entry(family)
     if family == "bdf" and rng.random() < 0.5:
         target = "cbar_cbeam.blk"
@@ -299,7 +348,11 @@ def make_case(family: str, seed: int, d: Path, sets: dict) -> tuple[str, list[st
     if not use_cli:
         return target, None
     if family.startswith("study"):
-        return target, ["evaluate", str(d / "study.toml"), "--json"]
+        cmd = rng.choice(["evaluate"] * 13 + ["sensors"] * 6 + ["run"])
+        if cmd == "run":
+            return target, ["run", str(d / "study.toml"), "--quiet", "--no-figures", "--max-iterations", "1",
+                            "--out", str(d / "out")]
+        return target, [cmd, str(d / "study.toml"), "--json"]
     if family == "bdf":
         return target, ["modes", str(d / "beam_modes.dat"), "--json", "--n", "3"]
     return target, None
@@ -393,8 +446,25 @@ def _api(family: str, d: Path, target: str) -> Outcome:
             return Outcome("ok")
         from recalage.io.uff import read_uff
 
-        bad = non_finite(read_uff(d / "test.uff"))
-        return Outcome("non-finite success", f"read_uff: {bad}") if bad else Outcome("ok")
+        content = read_uff(d / "test.uff")
+        bad = non_finite(content)
+        if bad:
+            return Outcome("non-finite success", f"read_uff: {bad}")
+        if family.startswith("frf"):
+            from recalage.cre.forced import ForcedCREProblem
+            from recalage.io.uff_frf import frf_data_from_uff
+
+            model = frf_example().model
+            fd = frf_data_from_uff(content, model)
+            bad = non_finite(fd)
+            if bad:
+                return Outcome("non-finite success", f"frf_data_from_uff: {bad}")
+            res = ForcedCREProblem(model, fd).evaluate(element_maps=False)
+            try:
+                json.dumps(res.to_dict(), allow_nan=False)
+            except ValueError:
+                return Outcome("non-finite success", f"forced evaluate: xi_T = {res.xi_T}")
+        return Outcome("ok")
     except RecalageError as exc:
         msg = str(exc)
         if "\n" in msg.strip() or not names_item(msg, files):
@@ -470,7 +540,7 @@ def run_case(family: str, seed: int, sets: dict, root: Path) -> Outcome:
 def families(sets: dict) -> list[str]:
     """Every family, the study and CLI ones weighted up."""
     fam = sorted(sets)
-    return fam + [f for f in fam if f.startswith("study")] + ["cli"]
+    return fam + [f for f in fam if f.startswith("study")] + [f for f in fam if f.startswith("cli")]
 
 
 # --------------------------------------------------------------------------- worker processes

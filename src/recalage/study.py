@@ -512,6 +512,9 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
         if example is None or example.data is None:
             raise ctx.err("test.source = 'example' needs model.source = 'example' with test data")
         data = example.data
+        if not hasattr(data, "shapes"):
+            raise ctx.err(f"test.source = 'example': example '{example.name}' holds FRFs, which a study file "
+                          f"cannot use yet; run 'recalage run example:{example.name}'")
         if "quantity" in t and t["quantity"] != data.quantity:
             raise ctx.err(f"test.quantity = '{t['quantity']}' but the example's modes are in {data.quantity}")
     elif src == "uff":
@@ -785,6 +788,9 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
     ex = load_example(name)
     if ex.data is None:
         raise InputError(f"example '{name}' has no test data to export")
+    if not hasattr(ex.data, "shapes"):
+        raise InputError(f"example '{name}' holds FRFs, which a study file cannot export yet; "
+                         f"run it as 'recalage run example:{name} --out DIR'")
     d = Path(directory)
     if d.exists() and not d.is_dir():
         raise InputError("is an existing file; give a directory to export into", source=str(d))

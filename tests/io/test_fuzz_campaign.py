@@ -18,7 +18,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "studies"))
 import fuzz_campaign as F  # noqa: E402
 
-N_PER_FAMILY = 24  # 432 cases, about a minute on two cores
+N_PER_FAMILY = 24  # 492 cases, about a minute on two cores
 TIMEOUT_S = 60
 
 
@@ -31,7 +31,7 @@ def fixtures(tmp_path_factory):
 def test_the_fixtures_are_valid(fixtures):
     sets, root = fixtures
     for fam in sets:
-        if fam == "cli":
+        if fam.startswith("cli"):
             continue
         d = root / f"base-{fam}"
         d.mkdir()
@@ -48,7 +48,8 @@ def _alarm(signum, frame):
     raise _Hang()
 
 
-FAMILIES = ["study-npz", "study-uff", "study-csv", "study-bdf", "bdf", "cli"] + [f"uff-{i}" for i in range(8)]
+FAMILIES = (["study-npz", "study-uff", "study-csv", "study-bdf", "bdf", "cli"] + [f"uff-{i}" for i in range(8)]
+            + ["frf-58", "frf-58b", "cli-frf"])
 
 
 @pytest.mark.parametrize("family", FAMILIES)
@@ -57,7 +58,7 @@ def test_mutated_inputs_give_clean_errors_or_finite_results(fixtures, family):
     bad = []
     old = signal.signal(signal.SIGALRM, _alarm)
     try:
-        n = N_PER_FAMILY * (3 if family in ("study-npz", "cli") else 1)
+        n = N_PER_FAMILY * (3 if family in ("study-npz", "cli") else 1) // (2 if family == "cli-frf" else 1)
         for seed in range(n):
             signal.alarm(TIMEOUT_S)
             try:

@@ -32,7 +32,8 @@ def check_parameters(model, values=None) -> None:
     v = model.values if values is None else np.asarray(values, float)
     subs = model.substructures
     for t in model.terms:
-        if t.function is not None:
+        # damping coefficients (loss factors "D", viscous "C") may be zero: no damping is a valid model
+        if t.function is not None or t.matrix not in ("K", "M"):
             continue
         pieces = model.k_pieces if t.matrix == "K" else model.m_pieces
         what = "stiffness" if t.matrix == "K" else "mass"

@@ -41,9 +41,14 @@ def parse_direction(d, where: str = "") -> np.ndarray:
         v = np.zeros(3)
         v[AXES[s]] = sign
         return v
-    v = np.asarray(d, dtype=float).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or np.linalg.norm(v) == 0:
-        raise InputError(f"{where}direction {d!r} is not a non-zero finite 3-vector")
+    try:
+        v = np.asarray(d, dtype=float).reshape(-1)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{where}direction {str(d)[:40]} is not +X .. -Z or a vector of 3 numbers") from None
+    big = np.abs(v).max() if v.shape == (3,) and np.all(np.isfinite(v)) else 0.0
+    if not big > 0:
+        raise InputError(f"{where}direction {str(d)[:40]} is not a non-zero finite 3-vector")
+    v = v / big  # scaled first: the norm of (1e308, 1e308, 0) does not overflow
     return v / np.linalg.norm(v)
 
 
