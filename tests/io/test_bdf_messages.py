@@ -37,8 +37,10 @@ CASES = [
      r"<dir>/inc\.bdf, line 5: CBAR 2: property 7 is not defined"),
     ("duplicate_grid", INC + ["GRID,2,,1.,5.,0."], r"<dir>/inc\.bdf, line 6: GRID: an earlier card has the same id"),
     ("missing_field", INC + ["CBAR,3,1,1"], r"<dir>/inc\.bdf, line 6: CBAR: .*(field|missing)"),
-    ("unsupported", INC + ["FOOBAR,9,1,1,2,3"], r"<dir>/inc\.bdf, line 6: unsupported card FOOBAR \(1\): it would "
-                                                r"change the model"),
+    ("unknown", INC + ["FOOBAR,9,1,1,2,3"], r"<dir>/inc\.bdf, line 6: unsupported card FOOBAR \(1\): not a Nastran "
+                                            r"card$"),
+    ("unsupported", INC + ["CMASS2,9,1.0,1,2"], r"<dir>/inc\.bdf, line 6: unsupported card CMASS2 \(1\): it would "
+                                               r"change the model"),
     ("not_modelled", INC + ["CQUAD8,9,1,1,2,3"], r"<dir>/inc\.bdf, line 6: CQUAD8: n4 = None \(field #6\) on card "
                                                  "must be an integer"),
     ("parallel_orientation", INC + ["CBAR,3,1,1,3,1.,0.,0."],
@@ -68,6 +70,15 @@ def test_another_files_content_is_never_echoed(tmp_path):
     assert body.startswith("<dir>/inc.bdf, line 8: "), body  # the replication card '=' of pyNastran
     for leak in ("/bin/bash", "/root", "daemon_home", "secret_value", "abcdef0123456789"):
         assert leak not in body, body
+
+
+def test_lines_of_another_kind_of_file_are_counted_not_listed(tmp_path):
+    # was: "unsupported card ALICEXYZ (1), BOBSMITH (1), CAROLANN (1) and 1 other(s)" (the user names of /etc/passwd)
+    other = ["alicexyz", "bobsmith", "postgres", "carolann"]
+    body = _read(tmp_path, INC + other)
+    assert body.startswith("<dir>/inc.bdf, line 6: unsupported card ALICEXYZ (1): not a Nastran card and 3 more "
+                           "line(s) that are not Nastran cards"), body
+    assert sum(n.upper() in body for n in other) == 1, body
 
 
 def test_a_system_file_as_include_is_named_not_echoed(tmp_path):

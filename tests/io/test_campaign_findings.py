@@ -61,3 +61,52 @@ def test_zero_loss_factor_bounds_are_a_valid_model():
     v[i] = 0.0
     with pytest.raises(ModelError, match="parameter 'E_1': value 0"):  # a zero stiffness still is not
         check_parameters(m, v)
+
+
+# ----------------------------------------------------------------------------- UFF 58: messages name the dataset
+@pytest.fixture(scope="module")
+def frf_sets(tmp_path_factory):
+    """pyuff dictionaries of a small FRF file (23 responses x 2 references, 6 lines): 15 then 46 x 58."""
+    import pyuff
+
+    from recalage.examples.beam_frf_data import beam_frf_measurements
+    from recalage.io.uff_frf import write_frf_uff
+
+    p = write_frf_uff(tmp_path_factory.mktemp("frf") / "frf.uff",
+                      beam_frf_measurements(frequencies_hz=np.linspace(5.0, 30.0, 6)))
+    return pyuff.UFF(str(p)).read_sets()
+
+
+def _write(tmp_path, sets):
+    import pyuff
+
+    q = tmp_path / "frf.uff"
+    pyuff.UFF(str(q)).write_sets(sets, mode="overwrite")
+    return q
+
+
+def _frf_error(tmp_path, sets):
+    from recalage.examples.beam import beam_reference
+    from recalage.io.uff_frf import frf_data_from_uff
+
+    with pytest.raises(InputError) as e:
+        frf_data_from_uff(_write(tmp_path, sets), beam_reference())
+    return str(e.value)
+
+
+def test_an_frf_with_other_lines_names_its_dataset_and_line(tmp_path, frf_sets):
+    # was: "frf.uff: FRF 3 (response 12:2, reference 90:2) has other frequency lines than FRF 1" (no dataset, no line)
+    sets = [dict(d) for d in frf_sets]
+    sets[3]["x"] = sets[3]["x"] * 1.01
+    msg = _frf_error(tmp_path, sets)
+    line = _write(tmp_path, sets).read_text().splitlines()
+    assert msg.startswith(f"{tmp_path / 'frf.uff'}, line "), msg
+    n = int(msg.split(", line ")[1].split(":")[0])
+    assert line[n - 1].strip() == "-1" and line[n].strip() == "58"  # the dataset's own first line
+    assert "dataset 4 (type 58), FRF 3 (response" in msg and "other frequency lines than FRF 1 (dataset 2" in msg
+
+
+def test_a_second_frf_for_one_pair_names_its_dataset(tmp_path, frf_sets):
+    sets = [dict(d) for d in frf_sets] + [dict(frf_sets[5])]
+    msg = _frf_error(tmp_path, sets)
+    assert f"dataset {len(sets)} (type 58): a second FRF for response" in msg, msg

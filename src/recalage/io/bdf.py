@@ -197,7 +197,7 @@ def _check_cards(bdf, source: str) -> list[str]:
     counts = Counter({k: v for k, v in bdf.card_count.items() if v})
     bad = {k: v for k, v in counts.items() if k not in SUPPORTED and k not in NON_MECHANICAL}
     if bad:
-        raise unsupported_cards(bdf.recalage_deck, bad)
+        raise unsupported_cards(bdf.recalage_deck, bad, known=bdf.cards_to_read)
     ignored = sorted(k for k in counts if k in NON_MECHANICAL)
     if ignored:
         log.info("%s: cards without effect on the modes ignored: %s", source, ", ".join(ignored))

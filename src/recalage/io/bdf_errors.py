@@ -277,15 +277,28 @@ def relocate(exc: InputError, deck) -> InputError:
     return exc
 
 
-def unsupported_cards(deck, bad: dict) -> InputError:
-    """Cards that would change the mechanics: named with their count and where the first one is."""
-    names = sorted(bad)
-    first = deck.first_card(names[0])  # the message's file and line: the first card named
-    parts = []
-    for k in names[:3]:
-        tok = k if re.fullmatch(r"[A-Z][A-Z0-9]{0,7}", k) else repr(k[:8])
-        parts.append(f"{tok} ({bad[k]})")
+def unsupported_cards(deck, bad: dict, known=None) -> InputError:
+    """Cards that would change the mechanics: named with their count and where the first one is.
+
+    ``known`` (the Nastran card names pyNastran knows; default: every name) decides what is
+    echoed: up to three known cards are named, but of the names that are no Nastran card (the
+    first field of a line of some other file, ``root:x:0:0`` or a user name) only the first is,
+    the others are counted: a message never lists the lines of a file.
+    """
+    names = sorted(k for k in bad if known is None or k in known)
+    junk = sorted((k for k in bad if k not in names), key=lambda k: deck.first_card(k) or ("", 0))
+    first = deck.first_card((names or junk)[0])  # the message's file and line: the first card named
+    parts = [f"{k} ({bad[k]})" for k in names[:3]]
     more = f" and {len(names) - 3} other(s)" if len(names) > 3 else ""
-    return InputError(f"unsupported card {', '.join(parts)}{more}: it would change the model "
-                      "(cards read: docs/inputs.md, 'Cards')", source=first[0] if first else str(deck.files[0]),
+    text = ""
+    if names:
+        text = f"unsupported card {', '.join(parts)}{more}: it would change the model (cards read: docs/inputs.md, 'Cards')"
+    if junk:
+        k = junk[0]
+        tok = k if re.fullmatch(r"[A-Z][A-Z0-9]{0,7}", k) else repr(k[:8])
+        n_more = sum(bad[j] for j in junk) - 1
+        rest = f" and {n_more} more line(s) that are not Nastran cards (is it a deck?)" if n_more else ""
+        text = (f"{text}; {tok} ({bad[k]}) is not a Nastran card{rest}" if text else
+                f"unsupported card {tok} ({bad[k]}): not a Nastran card{rest}")
+    return InputError(text, source=first[0] if first else str(deck.files[0]),
                       line=first[1] if first else None)

@@ -129,6 +129,8 @@ class UffFunction:
         11 velocity, 12 acceleration, 13 force; 0 unknown).
     ids : tuple of str
         The five ID lines (an estimator such as "H1" is often named there).
+    dataset, line : int
+        1-based index of the dataset in the file and its first line (0: not from a file).
     """
 
     func_type: int
@@ -142,6 +144,12 @@ class UffFunction:
     ordinate_type: int = 0
     denominator_type: int = 0
     ids: tuple = ()
+    dataset: int = 0
+    line: int = 0
+
+    def where(self) -> str:
+        """``dataset K (type 58)`` of the file, for messages (with the line through InputError)."""
+        return f"dataset {self.dataset} (type 58)" if self.dataset else "dataset 58"
 
 
 @dataclass(frozen=True)
@@ -293,7 +301,8 @@ def read_datasets(path: str | os.PathLike, *, strict: bool = False, skipped: lis
         raise InputError("no UFF dataset (no '-1' delimiter line)", source=src)
     if stray:
         after = [k for k, b in enumerate(blocks) if b.line < stray[0]]
-        near = f" after dataset {after[-1] + 1} (type {blocks[after[-1]].type})" if after else ""
+        t_near = blocks[after[-1]].type if after else None
+        near = (f" after dataset {after[-1] + 1}" + (f" (type {t_near})" if t_near is not None else "")) if after else ""
         raise InputError(f"text outside the datasets{near}: a '-1' delimiter line is missing or corrupted",
                          source=src, line=stray[0])
     for k, b in enumerate(blocks):
@@ -638,7 +647,8 @@ def read_uff(path: str | os.PathLike, *, strict: bool = False) -> UffContent:
                                          x, y, str(d.get("id1", "")).strip(),
                                          int(d.get("ordinate_spec_data_type", 0) or 0),
                                          int(d.get("orddenom_spec_data_type", 0) or 0),
-                                         tuple(str(d.get(f"id{i}", "")).strip() for i in range(1, 6))))
+                                         tuple(str(d.get(f"id{i}", "")).strip() for i in range(1, 6)),
+                                         int(d.get("_dataset", 0)), int(d.get("_line", 0))))
             elif t == 164:
                 units = {k2: d.get(k2) for k2 in ("units_code", "units_description", "length", "force", "temp")}
         except InputError:

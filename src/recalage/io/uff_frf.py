@@ -69,16 +69,17 @@ def frf_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | Non
     x0 = funcs[0].x
     for k, f in enumerate(funcs):
         if f.x.shape != x0.shape or not np.allclose(f.x, x0, rtol=1e-9, atol=0):
-            raise InputError(f"FRF {k + 1} (response {f.response_node}:{f.response_dir}, reference "
-                             f"{f.reference_node}:{f.reference_dir}) has other frequency lines than FRF 1", source=source)
+            raise InputError(f"{f.where()}, FRF {k + 1} (response {f.response_node}:{f.response_dir}, reference "
+                             f"{f.reference_node}:{f.reference_dir}) has other frequency lines than FRF 1 "
+                             f"({funcs[0].where()})", source=source, line=f.line or None)
         if f.denominator_type not in (0, FORCE):
-            raise InputError(f"FRF {k + 1}: the denominator is data type {f.denominator_type}, not a force (13)",
-                             source=source)
+            raise InputError(f"{f.where()}, FRF {k + 1}: the denominator is data type {f.denominator_type}, not a "
+                             "force (13)", source=source, line=f.line or None)
     kinds = {QUANTITY_OF_ORDINATE.get(f.ordinate_type) for f in funcs if f.ordinate_type}
     if None in kinds:
         bad = next(f for f in funcs if f.ordinate_type and f.ordinate_type not in QUANTITY_OF_ORDINATE)
-        raise InputError(f"FRF ordinate data type {bad.ordinate_type} is not displacement (8), velocity (11) "
-                         "or acceleration (12)", source=source)
+        raise InputError(f"{bad.where()}: FRF ordinate data type {bad.ordinate_type} is not displacement (8), "
+                         "velocity (11) or acceleration (12)", source=source, line=bad.line or None)
     if len(kinds) > 1:
         raise InputError(f"the FRFs mix quantities {sorted(kinds)}", source=source)
     q = kinds.pop() if kinds else quantity
@@ -99,8 +100,8 @@ def frf_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | Non
     for f in funcs:
         i, e = ri[(f.response_node, f.response_dir)], fi[(f.reference_node, f.reference_dir)]
         if not np.all(np.isnan(H[i, e])):
-            raise InputError(f"two FRFs for response {f.response_node}:{f.response_dir} and reference "
-                             f"{f.reference_node}:{f.reference_dir}", source=source)
+            raise InputError(f"{f.where()}: a second FRF for response {f.response_node}:{f.response_dir} and "
+                             f"reference {f.reference_node}:{f.reference_dir}", source=source, line=f.line or None)
         H[i, e] = f.data
     missing = np.argwhere(np.isnan(H[:, :, 0].real))
     if missing.size:
