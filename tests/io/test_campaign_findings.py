@@ -11,7 +11,7 @@ import pytest
 from recalage.errors import InputError
 from recalage.examples.registry import load_example
 from recalage.io.sensor_map import modal_data_from_uff, parse_direction
-from recalage.io.study import export_example, load_study
+from recalage.study import export_example, load_study
 from recalage.io.uff import write_uff
 
 
