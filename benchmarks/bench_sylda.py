@@ -62,7 +62,19 @@ def _method(res) -> str:
     return ", ".join(dict.fromkeys(cors))
 
 
-def one_size(dof: int, full_order: bool) -> dict:
+def _overrides(pairs) -> dict:
+    """``["key=value", ...]`` -> {key: value} (values read as JSON when they parse, else strings)."""
+    out = {}
+    for p in pairs or ():
+        k, _, v = p.partition("=")
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
+def one_size(dof: int, full_order: bool, settings: dict | None = None, basis_options: dict | None = None) -> dict:
 
     from recalage.cre import CREProblem
     from recalage.examples.sylda import sylda_example
@@ -85,10 +97,15 @@ def one_size(dof: int, full_order: bool) -> dict:
     del K, M
     cpu = _mark(out, "eig20", cpu)
     t = time.perf_counter()
-    basis = AdaptiveBasis(m, d.sensors, n_modes=20)
+    basis = AdaptiveBasis(m, d.sensors, n_modes=20, **(basis_options or {}))
     red = basis.reduced
     p = basis.problem(d)
-    res, n_eval, bases = reduced_update(p, _update_settings(m), basis)
+    s = _update_settings(m)
+    if settings:
+        import dataclasses
+
+        s = dataclasses.replace(s, **settings)
+    res, n_eval, bases = reduced_update(p, s, basis)
     out["t_update"] = time.perf_counter() - t
     cpu = _mark(out, "update", cpu)
     t = time.perf_counter()
@@ -132,16 +149,31 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[28_000, 120_000, 500_000])
     ap.add_argument("--full-order-max", type=int, default=150_000,
                     help="largest size for the full-order (c)/(d) columns (they need a 2n-factorisation per mode)")
+    ap.add_argument("--profile", metavar="FILE",
+                    help="write a cProfile of each size's run to FILE.<size> (pstats format; inflates times a little)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="UpdateSettings overrides of the demo settings, e.g. method=gauss-newton")
+    ap.add_argument("--basis", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="AdaptiveBasis options, e.g. carry_parameters=true compress_tol=1e-3")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one is not None:
-        print("RESULT " + json.dumps(one_size(a.one, a.one <= a.full_order_max)))
+        if a.profile:
+            import cProfile
+
+            prof = cProfile.Profile()
+            r = prof.runcall(one_size, a.one, a.one <= a.full_order_max, _overrides(a.set), _overrides(a.basis))
+            prof.dump_stats(f"{a.profile}.{a.one}")
+        else:
+            r = one_size(a.one, a.one <= a.full_order_max, _overrides(a.set), _overrides(a.basis))
+        print("RESULT " + json.dumps(r))
         return
     rows = []
     for dof in a.sizes:
         t = time.perf_counter()
-        cp = subprocess.run([sys.executable, __file__, "--one", str(dof), "--full-order-max", str(a.full_order_max)],
-                            capture_output=True, text=True)
+        cmd = [sys.executable, __file__, "--one", str(dof), "--full-order-max", str(a.full_order_max)]
+        cmd += (["--profile", a.profile] if a.profile else []) + ["--set", *a.set, "--basis", *a.basis]
+        cp = subprocess.run(cmd, capture_output=True, text=True)
         line = [x for x in cp.stdout.splitlines() if x.startswith("RESULT ")]
         if cp.returncode != 0 or not line:
             print(f"size {dof}: failed (exit {cp.returncode})\n{cp.stderr[-2000:]}")

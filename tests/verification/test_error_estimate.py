@@ -57,9 +57,10 @@ def test_adaptive_basis_keeps_a_basis_the_estimate_accepts_and_rebuilds_otherwis
     est = basis.estimates[-1][1].J_relative
     assert basis.rebuilds == 0 and est <= 0.05
     true = check_reduction(basis.reduced, data, v, norms=p.G)
-    assert abs(true.J_reduced - true.J_full) / true.J_full <= est
+    # with E_3's responses in the basis both are at round-off (the estimate's floor is about 1e-8)
+    assert abs(true.J_reduced - true.J_full) / true.J_full <= max(est, 1e-6)
     far = model.values * 1.2
-    far[model.parameter_index(["E_3"])] *= 0.5 / 1.2
+    far[model.parameter_index(["E_3", "E_7"])] *= 0.5 / 1.2   # E_7's responses are not in the basis
     basis.for_evaluation(p, far)
     assert basis.rebuilds == 1 and basis.estimates[-1][1].J_relative > 0.05
     # the responses to E_3 were carried through the rebuild: not computed again

@@ -140,3 +140,26 @@ def test_significance_step_with_gauss_newton_curvature_agrees_with_finite_differ
     b = correction_support(pr, names, cor.values, model.values, curvature="finite-differences")
     assert list(a.supported) == list(b.supported)
     assert np.allclose(a.delta_J, b.delta_J, rtol=0.3, atol=1e-3 * a.J)
+
+
+@pytest.mark.slow
+def test_gauss_newton_reaches_the_tight_lbfgsb_optimum_on_a_reduced_sylda_correction():
+    """The default method against L-BFGS-B converged far past the loop's tolerances (ftol 1e-15),
+    on a reduced SYLDA problem with 12 free parameters (measured at 3k DOF: 4e-6 in 11
+    evaluations; L-BFGS-B at the loop's ftol/gtol stops 5e-4 from that optimum)."""
+    from recalage.examples.sylda import sylda_example
+    from recalage.reduction import AdaptiveBasis
+
+    ex = sylda_example(3000)
+    basis = AdaptiveBasis(ex.model, ex.data.sensors, n_modes=20)
+    names = [n for n in ex.planted["parameters"] if n != "K_ACU_lashing"] + ["K_SYL_C1a", "K_J4"]
+    basis.add_parameters(names)
+    p = basis.problem(ex.data)
+    ref = correct(p, names, method="L-BFGS-B", ftol=1e-15, gtol=1e-10, max_iterations=2000)
+    s = UpdateSettings()
+    assert s.method == "gauss-newton"
+    gn = correct(p, names, method=s.method, ftol=s.ftol, gtol=s.gtol)
+    assert gn.success
+    assert np.abs(gn.final / ref.final - 1).max() < 1e-4
+    assert gn.J_final <= ref.J_final * (1 + 1e-8)
+    assert gn.n_evaluations <= 20 < ref.n_evaluations

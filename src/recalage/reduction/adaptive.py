@@ -29,8 +29,8 @@ from ..errors import InputError
 from ..fe.linalg import single_thread_blas
 from ..measurement.modal_data import ModalData, Sensors
 from ..model.model import Model
-from .basis import (candidate_vectors, orthonormalize, parameter_responses, shifted_stiffness, sparse_solver,
-                    static_responses)
+from .basis import (candidate_vectors, orthonormalize, parameter_responses, pod_extend, shifted_stiffness,
+                    sparse_solver, static_responses)
 from .problem import ReducedCREProblem
 from .reduced import ReducedModel, reduced_model
 
@@ -104,6 +104,14 @@ class AdaptiveBasis:
         functional's error at the new values (:func:`recalage.reduction.check.estimate_error`,
         through the factorisation the basis holds) and rebuild only when the estimated relative
         error of J exceeds this. None: rebuild whenever a parameter has moved.
+    compress_tol : float or None
+        POD compression of the parameter responses (and, with ``carry_parameters``, of the
+        directions carried through a rebuild): of their part beyond the current basis only the
+        POD directions with singular value above this are kept
+        (:func:`recalage.reduction.basis.pod_extend`), so every response, scaled to unit
+        (K + s M)-norm, is represented by the basis within this relative error. None (default):
+        rank truncation only (``tol``). The modes and the sensor statics are never compressed
+        (their snapshot set has full numerical rank: 256 of 260 statics kept at 1e-2 on SYLDA).
     progress : callable, optional
         Receives one line of text per change of basis.
     executor : concurrent.futures.Executor, optional
@@ -119,12 +127,15 @@ class AdaptiveBasis:
     rebuilds : int
     estimates : list of (str, ErrorEstimate)
         The a-posteriori estimates made to decide rebuilds (what for, the estimate).
+    compression : list of dict
+        One entry per POD compression: ``{"what", "snapshots", "kept", "largest_dropped"}``.
     """
 
     def __init__(self, model: Model, sensors: Sensors, *, values=None, n_modes: int = 20,
                  n_parameter_modes: int = 12, enrich: Sequence[str] = ("sensors",), tol: float = 1e-10,
                  solver: str = "auto", rebuild_tol: float = 0.05, rebuild_modes: str = "ritz",
                  carry_parameters: bool = False, estimate_tol: float | None = None,
+                 compress_tol: float | None = None,
                  progress: Callable[[str], None] | None = None, executor=None):
         if rebuild_modes not in ("eigen", "ritz"):
             raise InputError(f"rebuild_modes must be 'eigen' or 'ritz', not {rebuild_modes!r}")
@@ -141,6 +152,10 @@ class AdaptiveBasis:
         self.carry_parameters = bool(carry_parameters)
         self.estimate_tol = None if estimate_tol is None else float(estimate_tol)
         self.estimates: list = []
+        if compress_tol is not None and not 0 < compress_tol < 1:
+            raise InputError(f"compress_tol must be in (0, 1) or None, not {compress_tol!r}")
+        self.compress_tol = None if compress_tol is None else float(compress_tol)
+        self.compression: list[dict] = []
         self._n_core = 0
         self._say = progress or (lambda msg: None)
         self.executor = executor
@@ -171,8 +186,9 @@ class AdaptiveBasis:
         self._n_core = int(V.shape[1])
         counts = {k: int(v.shape[1]) for k, v in fam.items()}
         if carried is not None and carried.shape[1]:
-            V = orthonormalize(carried, self._A, tol=self.tol, previous=V)
-            counts["parameters"] = int(carried.shape[1])
+            n0 = V.shape[1]
+            V = self._add(carried, V, "carried")
+            counts["parameters"] = int(V.shape[1] - n0)
         self.families = counts
         self.reduced = self._project(V)
         self.history.append(self.reduced.n_basis)
@@ -200,14 +216,26 @@ class AdaptiveBasis:
         if X.shape[1] == 0:
             return False
         V0 = self.reduced.basis
-        V = orthonormalize(X, self._A, tol=self.tol, previous=V0)
+        V = self._add(X, V0, "parameters")
         if V.shape[1] == V0.shape[1]:
             return False
-        self.families["parameters"] = self.families.get("parameters", 0) + int(X.shape[1])
+        self.families["parameters"] = self.families.get("parameters", 0) + int(V.shape[1] - V0.shape[1])
         self.reduced = self._extend(self.reduced, V)
         self.history.append(self.reduced.n_basis)
         log.info("basis extended with the pieces of %s: %d vectors", new, self.reduced.n_basis)
         return True
+
+    def _add(self, X: np.ndarray, V0: np.ndarray, what: str) -> np.ndarray:
+        """[V0, new directions of X]: POD-compressed with ``compress_tol``, else rank-truncated."""
+        if self.compress_tol is None:
+            return orthonormalize(X, self._A, tol=self.tol, previous=V0)
+        V, sigma = pod_extend(X, self._A, V0, eps=self.compress_tol, tol=self.tol)
+        kept = int(V.shape[1] - V0.shape[1])
+        dropped = sigma[kept:]
+        self.compression.append({"what": what, "snapshots": int(X.shape[1]), "kept": kept,
+                                 "largest_dropped": float(dropped[0]) if dropped.size else 0.0})
+        log.info("POD of %d %s snapshots: %d directions kept (eps %.1e)", X.shape[1], what, kept, self.compress_tol)
+        return V
 
     def _sums(self, matrix: str) -> list[tuple[np.ndarray, sp.csr_matrix, np.ndarray]]:
         """(group, summed piece matrix, rows it touches) for the shared-coefficient groups."""

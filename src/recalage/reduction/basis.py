@@ -74,14 +74,15 @@ def orthonormalize(X: np.ndarray, A: sp.spmatrix, *, tol: float = 1e-10,
     X = np.asarray(X, dtype=float)
     if X.ndim != 2:
         raise InputError(f"array 'X' must be 2-D (n, k), got shape {X.shape}")
-    if previous is not None:
+    if previous is not None and previous.size:
+        before = np.sqrt(np.clip(np.einsum("ij,ij->j", X, A @ X), 0, None))
         for _ in range(2):
             X = X - previous @ (previous.T @ (A @ X))
     norms = np.sqrt(np.clip(np.einsum("ij,ij->j", X, A @ X), 0, None))
     ref = norms.max() if norms.size else 0.0
     keep = norms > 1e-13 * max(ref, 1e-300)
     if previous is not None and previous.size:
-        keep &= norms > 1e-7  # already in span(previous)
+        keep &= norms > 1e-7 * before  # already in span(previous) (relative: X may have any scale)
     X = X[:, keep] / norms[keep]
     if X.shape[1] == 0:
         return previous if previous is not None else X
@@ -97,6 +98,62 @@ def orthonormalize(X: np.ndarray, A: sp.spmatrix, *, tol: float = 1e-10,
     if previous is not None:
         X = np.column_stack([previous, X])
     return X
+
+
+def pod_extend(X: np.ndarray, A: sp.spmatrix, previous: np.ndarray, *, eps: float,
+               tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+    """POD (proper orthogonal decomposition) of the snapshots ``X`` beyond span(``previous``).
+
+    Each column of X is a snapshot, scaled to unit A-norm; its part A-orthogonal to ``previous``
+    is decomposed, Y = sum_k sigma_k u_k q_k^T (the A-orthonormal u_k from the eigenpairs of the
+    Gram matrix Y^T A Y = Q diag(sigma^2) Q^T), and the directions with sigma_k > ``eps`` are kept.
+    Snapshot i is then represented in [previous, kept] with relative A-norm error
+    sqrt(sum_{dropped} sigma_k^2 q_ik^2) <= the largest dropped sigma_k <= eps: a bound on every
+    snapshot, not only on their sum.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, k)
+        Snapshots (any scale).
+    A : sparse, shape (n, n)
+        SPD inner product of the basis (K + s M).
+    previous : ndarray, shape (n, p)
+        A-orthonormal basis kept first (exactly).
+    eps : float
+        Largest relative A-norm error allowed on any snapshot (0 < eps < 1).
+    tol : float
+        Rank truncation as in :func:`orthonormalize` (relative to the largest sigma^2).
+
+    Returns
+    -------
+    V : ndarray, shape (n, p + j)
+        ``previous`` followed by the j kept directions, strongest first, A-orthonormal.
+    sigma : ndarray, shape (k,)
+        All singular values of the snapshots' new part, decreasing (to report what was dropped).
+    """
+    if not 0 < eps < 1:
+        raise InputError(f"POD tolerance 'eps' must be in (0, 1), got {eps}")
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2:
+        raise InputError(f"array 'X' must be 2-D (n, k), got shape {X.shape}")
+    norms = np.sqrt(np.clip(np.einsum("ij,ij->j", X, A @ X), 0, None))
+    ok = norms > 1e-300
+    Y = X[:, ok] / norms[ok]
+    for _ in range(2):
+        Y = Y - previous @ (previous.T @ (A @ Y))
+    if Y.shape[1] == 0:
+        return previous, np.zeros(0)
+    S = Y.T @ (A @ Y)
+    with single_thread_blas():  # k x k dense: threads only cost
+        lam, Q = np.linalg.eigh(0.5 * (S + S.T))
+    lam, Q = lam[::-1], Q[:, ::-1]
+    sigma = np.sqrt(np.clip(lam, 0, None))
+    keep = (sigma > eps) & (lam > tol * max(lam[0], 1e-300))
+    if not keep.any():
+        return previous, sigma
+    U = Y @ (Q[:, keep] / sigma[keep])
+    # one more pass against round-off (U is already A-orthonormal to about 1e-8 / sigma_min)
+    return orthonormalize(U, A, tol=1e-14, previous=previous), sigma
 
 
 def _static_chunk(A: sp.spmatrix, M: sp.spmatrix, PiT: sp.spmatrix, enrich: tuple, solver: str) -> dict:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..cre.gauss_newton import GaussNewtonTerms, combine, mode_terms
 from ..fe.linalg import single_thread_blas
+from .packed import outer_stack
 
 
 def reduced_gauss_newton(problem, values, free) -> GaussNewtonTerms:
@@ -36,6 +37,29 @@ def _fields(problem, K, M):
     return X1, U, adj.block_solve
 
 
+def _derivative_products(op, d: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(dA/dk_p) X for the p columns of ``d`` = dtheta/dk (n_pieces, p), shape (r, k, p); only the
+    pieces and parameters with a non-zero dtheta are summed (zero for a parameter A does not
+    depend on: the mass of a stiffness parameter)."""
+    out = np.zeros(X.shape + (d.shape[1],), dtype=np.result_type(X, float))
+    cols = np.flatnonzero(np.any(d != 0, axis=0))
+    if cols.size:
+        rows = np.flatnonzero(np.any(d[:, cols] != 0, axis=1))
+        for p, x in zip(cols, d[np.ix_(rows, cols)].T @ op.stack[rows]):   # one pass over the used pieces
+            out[:, :, p] = op.packing.unpack(x) @ X
+    return out
+
+
+def _forms_on(op, X: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Re(x_j^H A_q x_j) for the pieces q some free parameter acts on (a non-zero row of ``d``),
+    zero for the others (the Gauss-Newton matrix weighs them by dtheta_q/dk_p), shape (n_pieces, k)."""
+    out = np.zeros((len(op.pieces), X.shape[1]))
+    rows = np.flatnonzero(np.any(d != 0, axis=1))
+    if rows.size:
+        out[rows] = op.stack[rows] @ op.packing.dual(outer_stack(X, X))
+    return out
+
+
 def _terms(problem, values, free) -> GaussNewtonTerms:
     m = problem.model
     v, th, K, M = problem.assemble(values)
@@ -47,14 +71,11 @@ def _terms(problem, values, free) -> GaussNewtonTerms:
     w2s = np.asarray(problem.data.omega, float) ** 2
     res = problem._Pi @ Ua - problem.ut_normalised
     opK, opM = m.matrices["K"], m.matrices["M"]
-    # dK/dk_p, dM/dk_p packed for all free parameters at once: one pass over the piece stacks
-    Kp = [opK.packing.unpack(x) for x in th.dk[:, free].T @ opK.stack]
-    Mp = [opM.packing.unpack(x) for x in th.dm[:, free].T @ opM.stack]
     X = np.concatenate([X1a, Ua], axis=1)                         # (r, 2N)
-    KpX = np.stack([k @ X for k in Kp], axis=2)                   # (r, 2N, p)
-    MpX = np.stack([mm @ X for mm in Mp], axis=2)
-    fk = opK.forms(X1a, X1a)                                      # (n_k_pieces, N)
-    fm = opM.forms(X1a, X1a)
+    KpX = _derivative_products(opK, th.dk[:, free], X)            # (r, 2N, p)
+    MpX = _derivative_products(opM, th.dm[:, free], X)
+    fk = _forms_on(opK, X1a, th.dk[:, free])                      # (n_k_pieces, N)
+    fm = _forms_on(opM, X1a, th.dm[:, free])
     KX1, MX1, KU, MU = K @ X1a, M @ X1a, K @ Ua, M @ Ua
     parts = []
     for j in range(N):

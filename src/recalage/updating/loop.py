@@ -49,11 +49,13 @@ class UpdateSettings:
         after "no progress" or "max iterations": the model's remaining error would be taken for
         faulty channels near it.
     method : str
-        "L-BFGS-B" (default: bounded, on J and its gradient), "gauss-newton" (bounded trust-region
-        Gauss-Newton on the residual form of J with its exact Jacobian: the same optimum in 3-6x
-        fewer evaluations on the beam and SYLDA 3k; not yet measured with this loop's widening, so
-        not the default) or "BFGS"
-        (:func:`recalage.updating.correct.correct`).
+        "gauss-newton" (default: bounded trust-region Gauss-Newton on the residual form of J with
+        its exact Jacobian), "L-BFGS-B" (bounded, on J and its gradient) or "BFGS"
+        (:func:`recalage.updating.correct.correct`). Gauss-Newton reaches the optimum of a tightly
+        converged L-BFGS-B (ftol 1e-15) to 4e-6 on a SYLDA 3k correction of 12 parameters in 11
+        evaluations, where L-BFGS-B with this loop's ftol/gtol stops 5e-4 from it after 50; on the
+        whole SYLDA 3k update 139 evaluations instead of 547, 0.59x the CPU time (docs/reduction.md).
+        FRF data are corrected by L-BFGS-B (no residual form for forced vibration yet).
     cumulative : bool
         Correct, in each iteration, the parameters selected in this and all earlier iterations
         (default False: only this iteration's, as in the paper). Letting earlier corrections
@@ -93,7 +95,7 @@ class UpdateSettings:
     parameters: tuple | None = None
     recheck_sensors: bool = False
     final_sensor_check: bool = True
-    method: str = "L-BFGS-B"
+    method: str = "gauss-newton"
     cumulative: bool = True
     prune: bool = True
     prune_threshold: float = 0.01
