@@ -74,20 +74,27 @@ def orthonormalize(X: np.ndarray, A: sp.spmatrix, *, tol: float = 1e-10,
     X = np.asarray(X, dtype=float)
     if X.ndim != 2:
         raise InputError(f"array 'X' must be 2-D (n, k), got shape {X.shape}")
+    # each sparse product A @ X (n x k, single-threaded) is reused where the same X is multiplied
+    # again: 4 products with ``previous``, 2 without
+    AX = A @ X
     if previous is not None and previous.size:
-        before = np.sqrt(np.clip(np.einsum("ij,ij->j", X, A @ X), 0, None))
-        for _ in range(2):
-            X = X - previous @ (previous.T @ (A @ X))
-    norms = np.sqrt(np.clip(np.einsum("ij,ij->j", X, A @ X), 0, None))
+        before = np.sqrt(np.clip(np.einsum("ij,ij->j", X, AX), 0, None))
+        for i in range(2):
+            X = X - previous @ (previous.T @ AX)
+            AX = A @ X
+    norms = np.sqrt(np.clip(np.einsum("ij,ij->j", X, AX), 0, None))
     ref = norms.max() if norms.size else 0.0
     keep = norms > 1e-13 * max(ref, 1e-300)
     if previous is not None and previous.size:
         keep &= norms > 1e-7 * before  # already in span(previous) (relative: X may have any scale)
     X = X[:, keep] / norms[keep]
+    AX = AX[:, keep] / norms[keep]
     if X.shape[1] == 0:
         return previous if previous is not None else X
-    for _ in range(2):  # second pass restores orthogonality lost by the Gram route
-        S = X.T @ (A @ X)
+    for i in range(2):  # second pass restores orthogonality lost by the Gram route
+        if i:
+            AX = A @ X
+        S = X.T @ AX
         S = 0.5 * (S + S.T)
         with single_thread_blas():  # k x k dense: threads only cost
             lam, Q = np.linalg.eigh(S)
