@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Callable
 
 from .cre.forced import problem_for
+from .reduction.forced import forced_adapter
 from .cre.problem import CREProblem, CREResult
 from .cre.settings import CRESettings
 from .fe.linalg import solver_report
@@ -144,13 +145,15 @@ def _run_procedure(model, data, cre, settings, check_sensors, reference, planted
     hooks = ProgressHooks.of(progress)
     say = hooks.say
     problem = problem_for(model, data, cre, executor=executor, progress=hooks.modes)
+    # FRFs on a large model: the forced CRE on a reduced basis that follows the corrections
+    problem, adapter = forced_adapter(problem, say=say, executor=executor)
     ckpt, start = (None, None) if outset is None else _checkpoint(
         outset, model, data, problem, settings or UpdateSettings(), check_sensors, inputs, resume, noise, say)
     initial = problem.evaluate()
     loc0 = localise(initial, delta=(settings or UpdateSettings()).delta)
     say(f"initial model: xi_T = {initial.xi_T:.3f} % with all {data.sensors.n} channels")
     res = update(problem, settings, check=check_sensors, progress=say, on_evaluation=hooks.evaluation, noise=noise,
-                 on_iteration=None if ckpt is None else ckpt.save, start=start)
+                 on_iteration=None if ckpt is None else ckpt.save, start=start, adapter=adapter)
     loc1 = localise(res.iterations[0].result, delta=(settings or UpdateSettings()).delta)
     parts = report_parts(initial, res, loc0, loc1, reference)
     text = "\n\n".join(parts)

@@ -20,6 +20,7 @@ unchanged.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -30,14 +31,13 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from ..executors import run_all
-from ..fe.linalg import factorize, factorize_complex, symmetric_scaling
+from ..fe.linalg import DENSE_LIMIT, factorize, factorize_complex, single_thread_blas, symmetric_scaling
 from ..measurement.frf_data import FRFData
 from ..model.model import Model
 from . import formulas
 from .norms import measurement_norms
 from .problem import CostResult, CREResult
 from .settings import CRESettings
-from .system import _refined_solve
 
 log = logging.getLogger(__name__)
 
@@ -115,6 +115,9 @@ class LineResult:
     pieces : dict of str to ndarray, shape (n_pieces, n_exc)
         Share of every piece of every matrix in xi^2.
     grad_e2, grad_D2 : ndarray, shape (n_par, n_exc) or (0, n_exc)
+    data_e2, data_D2 : ndarray, complex, shape (m, n_exc), or None
+        With the gradient: de^2 = Re(data_e2^H dUt), dD^2 = Re(data_D2^H dUt) for a change dUt
+        of the measured receptances (the data's sensitivity, for the parameter intervals).
     """
 
     U: np.ndarray
@@ -128,6 +131,67 @@ class LineResult:
     pieces: dict
     grad_e2: np.ndarray
     grad_D2: np.ndarray
+    data_e2: np.ndarray | None = None
+    data_D2: np.ndarray | None = None
+
+
+class LineOperator:
+    """The factorised Hermitian system of one frequency line (scaled, solves refined).
+
+    Attributes
+    ----------
+    Z, H, N2 : csr_matrix, shape (n, n)
+        Dynamic stiffness, CRE operator and 2 x the D^2 operator at the line.
+    """
+
+    def __init__(self, system: "ForcedSystem", line: "ForcedLine"):
+        Z, H, N2 = _operators(system, line.omega)
+        self.Z, self.H, self.N2 = Z, H, N2
+        P = (system.Pi.T @ sp.csr_matrix(line.G) @ system.Pi).tocsr()
+        S = sp.bmat([[-H, Z, -system.PiF.T], [Z.conj().T, system.c * P, None],
+                     [-system.PiF, None, sp.csr_matrix(system.cF * system.GF)]], format="csr")
+        s = symmetric_scaling(S)
+        Ss = (sp.diags(s) @ S @ sp.diags(s)).tocsr()
+        self.dense = Ss.shape[0] <= DENSE_LIMIT and Ss.nnz > 0.2 * Ss.shape[0] ** 2
+        if self.dense:   # a reduced model's line: dense LAPACK, one thread (r of a few hundred)
+            Ss = Ss.toarray()
+            with single_thread_blas():
+                self.fac = factorize_complex(Ss, solver="dense")
+        elif np.iscomplexobj(Ss.data) and np.any(Ss.data.imag != 0):
+            self.fac = factorize_complex(Ss, solver=system.solver)
+        else:
+            self.fac = factorize(Ss.real.tocsr(), symmetric=True, positive=False, solver=system.solver)
+        self.S, self.s = Ss, s
+
+    def solve(self, rhs: np.ndarray, steps: int = 3) -> np.ndarray:
+        """x = S^-1 rhs for a block of right-hand sides (2n + n_exc, k), with iterative refinement
+        of the block (it stops once the residual no longer decreases)."""
+        if self.dense:
+            with single_thread_blas():
+                return self._solve(rhs, steps)
+        return self._solve(rhs, steps)
+
+    def _solve(self, rhs, steps):
+        rhs = np.asarray(rhs, dtype=complex)
+        bs = self.s[:, None] * rhs
+        y = np.asarray(self.fac.solve(bs)).reshape(bs.shape)
+        r = bs - self.S @ y
+        rn, ref = np.linalg.norm(r), np.linalg.norm(bs)
+        for _ in range(steps):
+            if rn <= 1e-15 * ref:
+                break
+            y2 = y + np.asarray(self.fac.solve(r)).reshape(bs.shape)
+            r2 = bs - self.S @ y2
+            rn2 = np.linalg.norm(r2)
+            if rn2 >= rn:
+                break
+            y, r, rn = y2, r2, rn2
+        return self.s[:, None] * y
+
+
+def line_operator(system: "ForcedSystem", line: "ForcedLine") -> LineOperator:
+    """The factorised CRE system of one line (:class:`LineOperator`)."""
+    return LineOperator(system, line)
 
 
 def _operators(system: ForcedSystem, omega: float):
@@ -157,20 +221,12 @@ def solve_line(system: ForcedSystem, line: ForcedLine, operators: dict, theta, *
     w = line.omega
     n = system.Pi.shape[1]
     ne = system.PiF.shape[0]
-    Z, H, N2 = _operators(system, w)
-    P = (system.Pi.T @ sp.csr_matrix(line.G) @ system.Pi).tocsr()
-    S = sp.bmat([[-H, Z, -system.PiF.T], [Z.conj().T, system.c * P, None],
-                 [-system.PiF, None, sp.csr_matrix(system.cF * system.GF)]], format="csr")
-    s = symmetric_scaling(S)
-    Ss = (sp.diags(s) @ S @ sp.diags(s)).tocsr()
-    if np.iscomplexobj(Ss.data) and np.any(Ss.data.imag != 0):
-        fac = factorize_complex(Ss, solver=system.solver)
-    else:
-        fac = factorize(Ss.real.tocsr(), symmetric=True, positive=False, solver=system.solver)
+    op = line_operator(system, line)
     rhs = np.zeros((2 * n + ne, ne), dtype=complex)
     rhs[n:2 * n] = system.c * (system.Pi.T @ (line.G @ line.ut))
     rhs[2 * n:] = system.cF * (system.GF @ line.ft)
-    x = np.column_stack([_refined_solve(fac, Ss, s, rhs[:, e]) for e in range(ne)])
+    x = op.solve(rhs)
+    N2 = op.N2
     lam, U, f = x[:n], x[n:2 * n], x[2 * n:]
     d = system.Pi @ U - line.ut
     df = f - line.ft
@@ -182,8 +238,12 @@ def solve_line(system: ForcedSystem, line: ForcedLine, operators: dict, theta, *
     if gradient:
         g = np.zeros((2 * n + ne, ne), dtype=complex)
         g[n:2 * n] = N2 @ U
-        mu = np.column_stack([_refined_solve(fac, Ss, s, g[:, e]) for e in range(ne)])
+        mu = op.solve(g)
         mu1, mu2 = mu[:n], mu[n:2 * n]
+        # derivatives of e^2 and D^2 with respect to the measured receptances (envelope theorem for
+        # e^2; D^2 through U, whose adjoint is mu): d(.) = Re(g^H d ut)
+        data_e2 = -system.c * (line.G @ d)
+        data_D2 = system.c * (line.G @ (system.Pi @ mu2))
     pieces, xi2, D2 = {}, np.zeros(ne), np.zeros(ne)
     ge2, gD2 = (np.zeros((npar, ne)), np.zeros((npar, ne))) if gradient else (np.zeros((0, ne)),) * 2
     for name, A in operators.items():
@@ -203,7 +263,41 @@ def solve_line(system: ForcedSystem, line: ForcedLine, operators: dict, theta, *
         xi2 += pieces[name].sum(axis=0)
         D2 += nu * np.real(np.einsum("ie,ie->e", U.conj(), system.matrices[name] @ U))
     e2 = xi2 + system.c / 2 * data + system.cF / 2 * fdata
-    return LineResult(U, lam, f, xi2, e2, D2, sensor, force, pieces, ge2, gD2)
+    if not gradient:
+        data_e2 = data_D2 = None
+    return LineResult(U, lam, f, xi2, e2, D2, sensor, force, pieces, ge2, gD2, data_e2, data_D2)
+
+
+@dataclass(frozen=True)
+class FRFCases:
+    """The (line, excitation) cases of FRF data seen as the "modes" of the noise model
+    (:mod:`recalage.cre.noise`): case j = k n_exc + e.
+
+    Attributes
+    ----------
+    shapes : ndarray, complex, shape (m, N)
+        Measured FRF values of each case, in ``quantity`` units per newton.
+    quantity : str
+    omega : ndarray, shape (N,)
+        Circular frequency of each case's line [rad/s].
+    weights : ndarray, shape (N,)
+    mode_labels : ndarray of str, shape (N,)
+    std : ndarray, shape (m, N), or None
+        Standard deviations the data carry.
+    case_line : ndarray of int, shape (N,)
+    """
+
+    shapes: np.ndarray
+    quantity: str
+    omega: np.ndarray
+    weights: np.ndarray
+    mode_labels: np.ndarray
+    std: np.ndarray | None
+    case_line: np.ndarray
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.shapes.shape[1])
 
 
 @dataclass(frozen=True)
@@ -276,10 +370,16 @@ class ForcedCREProblem:
         One task per frequency line.
     progress : callable, optional
         ``progress(done, total)`` as lines finish.
+    norms : ndarray, shape (n_freq, m, m), optional
+        Measurement norms G of the lines, frozen elsewhere (a reduced problem takes the full
+        model's); default computed on ``model``.
+    force_norm : ndarray, shape (n_exc, n_exc), optional
+        G_F, likewise (default :func:`force_norm` on ``model``).
     """
 
     def __init__(self, model: Model, data: FRFData, settings: CRESettings | None = None, *,
-                 executor: Executor | None = None, progress: Callable[[int, int], None] | None = None):
+                 executor: Executor | None = None, progress: Callable[[int, int], None] | None = None,
+                 norms: np.ndarray | None = None, force_norm: np.ndarray | None = None):
         if not isinstance(data, FRFData):
             raise InputError("ForcedCREProblem needs FRFData (use CREProblem for modes)")
         self.model = model
@@ -297,10 +397,21 @@ class ForcedCREProblem:
         nf, ne = data.n_freq, data.n_excitations
         self.ut = data.displacement_frf().transpose(0, 2, 1).reshape(self.Pi.shape[0], nf * ne)
         self.weights = np.repeat(data.weights, ne) / ne
-        Gl = measurement_norms(model, data.sensors, self.Pi, data.omega, self.settings)
+        m = self.Pi.shape[0]
+        if norms is None:
+            Gl = measurement_norms(model, data.sensors, self.Pi, data.omega, self.settings)
+        else:
+            Gl = np.asarray(norms, dtype=float)
+            if Gl.shape != (nf, m, m):
+                raise InputError(f"array 'norms' has shape {Gl.shape}, expected ({nf}, {m}, {m})")
         self.G_lines = Gl
         self.G = np.repeat(Gl, ne, axis=0)
-        self.GF = force_norm(model, self.PiF, self.settings.solver)
+        if force_norm is None:
+            self.GF = _force_norm(model, self.PiF, self.settings.solver)
+        else:
+            self.GF = np.asarray(force_norm, dtype=float)
+            if self.GF.shape != (ne, ne):
+                raise InputError(f"array 'force_norm' has shape {self.GF.shape}, expected ({ne}, {ne})")
 
     @property
     def n_cases(self) -> int:
@@ -308,7 +419,36 @@ class ForcedCREProblem:
 
     def with_data(self, data: FRFData) -> "ForcedCREProblem":
         """The same problem with other data (a sensor correction, a frequency selection)."""
-        return ForcedCREProblem(self.model, data, self.settings, executor=self.executor, progress=self.progress)
+        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.progress)
+
+    def with_model(self, model: Model) -> "ForcedCREProblem":
+        """The same data, settings and frozen norms (G of the lines, G_F) on another model of the
+        same structure (a reduced basis, :class:`recalage.reduction.forced.ForcedBasis`)."""
+        return type(self)(model, self.data, self.settings, executor=self.executor, progress=self.progress,
+                          norms=self.G_lines, force_norm=self.GF)
+
+    def with_receptances(self, ut: np.ndarray) -> "ForcedCREProblem":
+        """The same problem (model, settings, frozen norms) on other measured receptances [m/N],
+        shape (m, n_cases) in case order (a parametric bootstrap draw)."""
+        m, nf, ne = self.Pi.shape[0], self.data.n_freq, self.data.n_excitations
+        ut = np.asarray(ut, dtype=complex)
+        if ut.shape != (m, nf * ne):
+            raise InputError(f"array 'ut' has shape {ut.shape}, expected ({m}, {nf * ne})")
+        frf = ut.reshape(m, nf, ne).transpose(0, 2, 1)
+        data = dataclasses.replace(self.data, frf=frf, quantity="displacement", std=None)
+        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.progress,
+                          norms=self.G_lines, force_norm=self.GF)
+
+    def cases(self) -> "FRFCases":
+        """The (line, excitation) cases as the noise model sees them (:class:`FRFCases`)."""
+        d = self.data
+        m, nf, ne = self.Pi.shape[0], d.n_freq, d.n_excitations
+        flat = lambda a: a.transpose(0, 2, 1).reshape(m, nf * ne)  # noqa: E731 - case order
+        line = np.repeat(np.arange(nf), ne)
+        labels = np.array([f"{d.frequencies_hz[k]:g} Hz/{d.excitations.labels[e]}"
+                           for k, e in zip(line, np.tile(np.arange(ne), nf))])
+        return FRFCases(flat(d.frf), d.quantity, d.omega[line], self.weights, labels,
+                        None if d.std is None else flat(d.std), line)
 
     def _run(self, values, gradient: bool):
         m = self.model
@@ -377,6 +517,19 @@ class ForcedCREProblem:
         grad = ge2 @ alpha - gD2 @ beta
         return CostResult.of(self.weights, e, np.asarray(grad, float))
 
+    def data_gradient(self, values=None) -> np.ndarray:
+        """dJ/dUt: the sensitivity of J to the measured receptances, shape (m, n_cases), complex.
+
+        dJ = Re(sum_j g_j^H dUt_j) for a change dUt [m/N] of the receptances of case j (frozen
+        norms): g_j = z_j (de_j^2 / D_j^2 - e_j^2 dD_j^2 / D_j^4), de^2 = -c G (Pi U - Ut) by the
+        envelope theorem, dD^2 = c G Pi mu with mu the adjoint of D^2 (the gradient's).
+        """
+        v, theta, system, out = self._run(values, gradient=True)
+        cat = lambda a: np.concatenate(a, axis=-1)  # noqa: E731
+        e = formulas.Energies(cat([r.xi2 for r in out]), cat([r.D2 for r in out]), cat([r.e2 for r in out]))
+        alpha, beta = formulas.cost_weights(self.weights, e)
+        return cat([r.data_e2 for r in out]) * alpha[None, :] - cat([r.data_D2 for r in out]) * beta[None, :]
+
 
 def _line_task(system, line, ops, theta):
     return solve_line(system, line, ops, theta, gradient=False)
@@ -403,6 +556,9 @@ def force_norm(model: Model, PiF: sp.csr_matrix, solver: str = "auto") -> np.nda
         X = fac.solve(PiF.T.toarray())
     G = np.asarray(PiF @ X)
     return 0.5 * (G + G.T)
+
+
+_force_norm = force_norm  # ForcedCREProblem's keyword of the same name hides the function
 
 
 def problem_for(model: Model, data, settings: CRESettings | None = None, **kw):

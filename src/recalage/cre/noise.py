@@ -36,7 +36,7 @@ from .responses import mode_responses
 
 log = logging.getLogger(__name__)
 
-KINDS = ("peak", "reading", "channel", "mode", "absolute")
+KINDS = ("peak", "reading", "channel", "mode", "line", "absolute")
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,10 @@ class NoiseModel:
         "peak": ``level`` is a fraction of each mode's largest amplitude (scalar or shape (N,));
         "reading": a fraction of each reading's magnitude (scalar, (m,) or (m, N));
         "channel": absolute standard deviation per channel, shape (m,); "mode": per mode, shape
-        (N,); "absolute": per reading, shape (m, N). Absolute values are in the units of
-        ``ModalData.shapes``.
+        (N,); "line": per frequency line of FRF data, shape (n_freq,) (per mode for modal data);
+        "absolute": per reading, shape (m, N). Absolute values are in the units of
+        ``ModalData.shapes`` (of ``FRFData.frf`` for FRFs, whose "modes" are the (line,
+        excitation) cases, :class:`recalage.cre.forced.FRFCases`).
     level : float or ndarray or None
         None (with "peak" or "reading"): the level is to be estimated from the data, with
         this shape (:meth:`estimated`).
@@ -118,6 +120,11 @@ class NoiseModel:
                 return np.broadcast_to(lv.reshape(m, 1), (m, N)).copy()
             if self.kind == "mode":
                 return np.broadcast_to(lv.reshape(1, N), (m, N)).copy()
+            if self.kind == "line":
+                line = getattr(data, "case_line", np.arange(N))
+                if lv.size != int(line.max()) + 1:
+                    raise ValueError
+                return np.broadcast_to(lv.reshape(-1)[line][None, :], (m, N)).copy()
             return np.broadcast_to(lv, (m, N)).copy()
         except ValueError:
             raise InputError(f"noise level of kind '{self.kind}' has shape {lv.shape}, which does not fit "
@@ -219,6 +226,11 @@ class NoiseFloor:
                 "per_mode": {str(l): float(v) for l, v in zip(self.mode_labels, self.per_mode)}}
 
 
+def _forced(problem) -> bool:
+    """True for a forced-vibration (FRF) problem (:mod:`recalage.cre.forced_noise`)."""
+    return hasattr(problem, "n_cases") and hasattr(problem, "cases")
+
+
 def _weights(problem, resp) -> np.ndarray:
     """z_j / D_j^2 with D_j^2 = Re(U^H H U) / 2 from the data's fields."""
     D2 = np.array([0.5 * float(np.real(np.vdot(r.U[:, 0], r.HU[:, 0]))) for r in resp])
@@ -243,6 +255,10 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
     NoiseModel
         ``kind=shape``, level sigma_hat; an upper bound where the model has errors.
     """
+    if _forced(problem):
+        from .forced_noise import estimate_forced_noise
+
+        return estimate_forced_noise(problem, values, shape=shape, n_parameters=n_parameters)
     if shape not in ("peak", "reading"):
         raise InputError(f"noise shape must be 'peak' or 'reading', got {shape!r}")
     unit = NoiseModel(shape, 1.0, "unit")
@@ -278,6 +294,10 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
 
 def resolve_noise(problem, values=None, noise: NoiseModel | None = None, *, n_parameters: int = 0) -> NoiseModel:
     """The noise level to use: the given one, else the data's ``std``, else estimated."""
+    if _forced(problem):
+        from .forced_noise import resolve_forced_noise
+
+        return resolve_forced_noise(problem, values, noise, n_parameters=n_parameters)
     if noise is not None and noise.level is None:
         return estimate_noise(problem, values, shape=noise.kind, n_parameters=n_parameters)
     if noise is not None:
@@ -332,6 +352,10 @@ def noise_floor(problem, values=None, noise: NoiseModel | None = None, *, band: 
         return bootstrap_floor(problem, v, nm, band=band, n_draws=n_draws, seed=seed)
     if method != "analytic":
         raise InputError(f"noise floor method must be 'analytic' or 'bootstrap', got {method!r}")
+    if _forced(problem):
+        from .forced_noise import forced_noise_floor
+
+        return forced_noise_floor(problem, v, nm, band=band)
     g = problem.settings.gamma
     dirs = noise_directions(nm, problem.data)
     resp = mode_responses(problem, v, dirs)
@@ -362,6 +386,10 @@ def with_shapes(problem, ut: np.ndarray):
 def bootstrap_floor(problem, values, noise: NoiseModel, *, band: float = 0.90, n_draws: int = 200,
                     seed: int = 0) -> NoiseFloor:
     """Parametric bootstrap of the floor: noise drawn on the predicted shapes Pi U*, xi_T evaluated."""
+    if _forced(problem):
+        from .forced_noise import forced_bootstrap_floor
+
+        return forced_bootstrap_floor(problem, values, noise, band=band, n_draws=n_draws, seed=seed)
     v = problem.model._values(values)
     base = problem.evaluate(v, n_model_modes=0, element_maps=False)
     pred = problem.Pi @ base.U

@@ -153,7 +153,11 @@ class FRFData:
         idx = self.sensors.index(labels)
         h = self.frf.copy()
         h[idx] *= np.asarray(factors, dtype=float).reshape(-1, 1, 1)
-        return dataclasses.replace(self, frf=h)
+        sd = None
+        if self.std is not None:  # the standard deviations follow the gain
+            sd = self.std.copy()
+            sd[idx] *= np.abs(np.asarray(factors, dtype=float)).reshape(-1, 1, 1)
+        return dataclasses.replace(self, frf=h, std=sd)
 
     def swap_sensors(self, a: str, b: str) -> "FRFData":
         """A copy with the readings of two channels exchanged (a cabling correction)."""

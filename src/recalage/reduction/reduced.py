@@ -181,7 +181,8 @@ def reduced_model(model: Model, V: np.ndarray, projected: dict, *, families: dic
         Full-order model.
     V : ndarray, shape (n_dof, r)
     projected : dict of str to sequence of sparse, shape (r, r)
-        V^T A_q V for every affine matrix of the model ("K", "M"), in the order of its pieces.
+        V^T A_q V for every affine matrix of the model ("K", "M" and, for a damped model, "C",
+        "D"), in the order of its pieces.
     """
     r = V.shape[1]
     dm = model.dofmap
@@ -192,7 +193,8 @@ def reduced_model(model: Model, V: np.ndarray, projected: dict, *, families: dic
               for name, full in model.piece_families.items()}
     return ReducedModel(rdm, pieces["K"], pieces["M"],
                         model.parameters, model.terms, model.substructures, model.elements,
-                        name or f"{model.name}[reduced {r}]", basis=V, full=model, families=dict(families or {}))
+                        name or f"{model.name}[reduced {r}]", c_pieces=pieces.get("C", ()),
+                        d_pieces=pieces.get("D", ()), basis=V, full=model, families=dict(families or {}))
 
 
 def reduce(model: Model, sensors: Sensors, *, values=None, n_modes: int = 20,

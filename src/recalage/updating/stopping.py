@@ -20,11 +20,6 @@ log = logging.getLogger(__name__)
 _FALLBACK = (np.linalg.LinAlgError, MemoryError, RuntimeError, ValueError)
 
 
-def _frf(problem) -> bool:
-    """True for a forced-vibration (FRF) problem."""
-    return hasattr(problem, "n_cases")
-
-
 def floor_at(problem, values, noise=None, n_parameters: int = 0) -> NoiseFloor:
     """The analytic noise floor, the parametric bootstrap (60 draws) where it fails."""
     try:
@@ -38,11 +33,6 @@ def stop_target(problem, values, settings, noise, n_parameters: int, say=None) -
     """The xi_T [%] at which the loop stops: ``settings.xi_0``, or the floor's upper band for "auto"."""
     if settings.xi_0 != "auto":
         return float(settings.xi_0)
-    if _frf(problem):
-        from ..errors import InputError
-
-        raise InputError("xi_0 = 'auto' needs the noise floor, which recalage does not yet compute for FRF data: "
-                         "give xi_0 in %")
     fl = floor_at(problem, values, noise, n_parameters)
     if say is not None:
         say(f"noise floor: {fl.value:.3f} % (90 % band {fl.low:.3f}-{fl.high:.3f} %; noise "
@@ -51,14 +41,8 @@ def stop_target(problem, values, settings, noise, n_parameters: int, say=None) -
 
 
 def final_statistics(problem, values, names, noise, say=None) -> tuple[NoiseFloor | None, ParameterUncertainty | None]:
-    """The floor at the final values and the uncertainty of the corrected parameters ``names``.
-
-    FRF data: (None, None), said in words (the floor and the intervals are not computed for them yet).
-    """
-    if _frf(problem):
-        if say is not None:
-            say("noise floor and parameter intervals: not computed for FRF data (modal data only, for now)")
-        return None, None
+    """The floor at the final values and the uncertainty of the corrected parameters ``names``
+    (modes or FRFs: :mod:`recalage.cre.forced_noise`)."""
     floor = floor_at(problem, values, noise, len(names))
     unc = None
     if names:

@@ -121,8 +121,13 @@ def _finite(x) -> float | None:
 def gradient_sensitivity(problem, names, values, noise: NoiseModel) -> np.ndarray:
     """M E: the derivative of grad_k J along each noise direction, stacked over modes, shape (p, sum q_j).
 
-    ``grad_k`` in the parameters' own units; M Sigma M^T = (M E)(M E)^T.
+    ``grad_k`` in the parameters' own units; M Sigma M^T = (M E)(M E)^T. FRF problems:
+    :func:`recalage.cre.forced_noise.forced_gradient_sensitivity`.
     """
+    from ..cre.forced_noise import forced_gradient_sensitivity, is_forced
+
+    if is_forced(problem):
+        return forced_gradient_sensitivity(problem, names, values, noise)
     model = problem.model
     v = model._values(values)
     idx = model.parameter_index(list(names))
