@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import InputError
+from ..errors import InputError, ModelError
 from ..executors import run_all
 from ..fe.linalg import DENSE_LIMIT, factorize, factorize_complex, single_thread_blas, symmetric_scaling
 from ..measurement.frf_data import FRFData
@@ -147,13 +147,28 @@ class LineOperator:
     def __init__(self, system: "ForcedSystem", line: "ForcedLine"):
         Z, H, N2 = _operators(system, line.omega)
         self.Z, self.H, self.N2 = Z, H, N2
+        if isinstance(Z, np.ndarray):   # a reduced model's line: dense LAPACK, one thread
+            Pi, PiF = system.Pi, system.PiF
+            ne = PiF.shape[0]
+            S = np.block([[-H, Z, -PiF.T], [Z.conj().T, system.c * (Pi.T @ line.G @ Pi), np.zeros((Z.shape[0], ne))],
+                          [-PiF, np.zeros((ne, Z.shape[0])), system.cF * system.GF]])
+            d = np.abs(np.diag(S))
+            rowmax = np.abs(S).max(axis=1)
+            ref = np.where(d > 1e-12 * rowmax, d, rowmax)
+            if np.any(ref == 0):
+                raise ModelError(f"the reduced CRE system has {int(np.sum(ref == 0))} empty rows")
+            s = 1.0 / np.sqrt(ref)
+            self.S, self.s, self.dense = s[:, None] * S * s[None, :], s, True
+            with single_thread_blas():
+                self.fac = factorize_complex(self.S, solver="dense")
+            return
         P = (system.Pi.T @ sp.csr_matrix(line.G) @ system.Pi).tocsr()
         S = sp.bmat([[-H, Z, -system.PiF.T], [Z.conj().T, system.c * P, None],
                      [-system.PiF, None, sp.csr_matrix(system.cF * system.GF)]], format="csr")
         s = symmetric_scaling(S)
         Ss = (sp.diags(s) @ S @ sp.diags(s)).tocsr()
         self.dense = Ss.shape[0] <= DENSE_LIMIT and Ss.nnz > 0.2 * Ss.shape[0] ** 2
-        if self.dense:   # a reduced model's line: dense LAPACK, one thread (r of a few hundred)
+        if self.dense:   # a small model with a dense pattern: dense LAPACK, one thread
             Ss = Ss.toarray()
             with single_thread_blas():
                 self.fac = factorize_complex(Ss, solver="dense")
@@ -189,19 +204,39 @@ class LineOperator:
         return self.s[:, None] * y
 
 
+def forced_system(problem, theta) -> ForcedSystem:
+    """What every line of ``problem`` shares at the parameters of ``theta``. A reduced model's
+    packed matrices (a ``dense`` method) are assembled as dense arrays, with a dense Pi and Pi_F."""
+    ops = problem.model.matrices
+    dense = all(hasattr(A, "dense") for A in ops.values())
+    if dense:
+        mats = {name: A.dense(theta.coefficients[name]) for name, A in ops.items()}
+        Pi = problem.Pi.toarray() if sp.issparse(problem.Pi) else np.asarray(problem.Pi)
+        PiF = problem.PiF.toarray() if sp.issparse(problem.PiF) else np.asarray(problem.PiF)
+    else:
+        mats = {name: A.assemble(theta.coefficients[name]) for name, A in ops.items()}
+        Pi, PiF = problem.Pi, problem.PiF
+    s = problem.settings
+    aK, aM = s.gamma, 1 - s.gamma
+    aC = s.gamma if s.damping_weight is None else s.damping_weight
+    return ForcedSystem(mats, Pi, PiF, problem.GF, s.c, s.r_force / (1 - s.r_force), aK, aM, aC, s.solver)
+
+
 def line_operator(system: "ForcedSystem", line: "ForcedLine") -> LineOperator:
     """The factorised CRE system of one line (:class:`LineOperator`)."""
     return LineOperator(system, line)
 
 
 def _operators(system: ForcedSystem, omega: float):
-    """Z, H and 2N = sum 2 nu_A A at omega."""
+    """Z, H and 2N = sum 2 nu_A A at omega (dense arrays for dense matrices, CSR otherwise)."""
     Z = H = N2 = None
     for name, A in system.matrices.items():
         h, z, nu = family_coefficients(name, omega, system.aK, system.aM, system.aC)
         Z = z * A if Z is None else Z + z * A
         H = h * A if H is None else H + h * A
         N2 = 2 * nu * A if N2 is None else N2 + 2 * nu * A
+    if isinstance(Z, np.ndarray):
+        return Z.astype(complex), H, N2
     return sp.csr_matrix(Z, dtype=complex), sp.csr_matrix(H), sp.csr_matrix(N2)
 
 
@@ -398,8 +433,12 @@ class ForcedCREProblem:
         self.ut = data.displacement_frf().transpose(0, 2, 1).reshape(self.Pi.shape[0], nf * ne)
         self.weights = np.repeat(data.weights, ne) / ne
         m = self.Pi.shape[0]
+        # a reduced model's norms are the full model's (the sensor masses are nodal)
+        full = getattr(model, "full", None)
+        nmodel = model if full is None else full
         if norms is None:
-            Gl = measurement_norms(model, data.sensors, self.Pi, data.omega, self.settings)
+            Pn = self.Pi if full is None else data.sensors.observation(full.dofmap)
+            Gl = measurement_norms(nmodel, data.sensors, Pn, data.omega, self.settings)
         else:
             Gl = np.asarray(norms, dtype=float)
             if Gl.shape != (nf, m, m):
@@ -407,7 +446,8 @@ class ForcedCREProblem:
         self.G_lines = Gl
         self.G = np.repeat(Gl, ne, axis=0)
         if force_norm is None:
-            self.GF = _force_norm(model, self.PiF, self.settings.solver)
+            PF = self.PiF if full is None else data.excitations.observation(full.dofmap).tocsr()
+            self.GF = _force_norm(nmodel, PF, self.settings.solver)
         else:
             self.GF = np.asarray(force_norm, dtype=float)
             if self.GF.shape != (ne, ne):
@@ -418,8 +458,12 @@ class ForcedCREProblem:
         return self.data.n_freq * self.data.n_excitations
 
     def with_data(self, data: FRFData) -> "ForcedCREProblem":
-        """The same problem with other data (a sensor correction, a frequency selection)."""
-        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.progress)
+        """The same problem with other data (a sensor correction, a frequency selection); the
+        force norm is kept when the excitations are the same."""
+        same = (data.excitations.n == self.data.excitations.n
+                and np.array_equal(data.excitations.labels, self.data.excitations.labels))
+        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.progress,
+                          force_norm=self.GF if same else None)
 
     def with_model(self, model: Model) -> "ForcedCREProblem":
         """The same data, settings and frozen norms (G of the lines, G_F) on another model of the
@@ -455,12 +499,7 @@ class ForcedCREProblem:
         v = m.parse(values)
         theta = m.theta(v)
         ops = m.matrices
-        mats = {name: A.assemble(theta.coefficients[name]) for name, A in ops.items()}
-        s = self.settings
-        aK, aM = s.gamma, 1 - s.gamma
-        aC = s.gamma if s.damping_weight is None else s.damping_weight
-        system = ForcedSystem(mats, self.Pi, self.PiF, self.GF, s.c, s.r_force / (1 - s.r_force), aK, aM, aC,
-                              s.solver)
+        system = forced_system(self, theta)
         ne = self.data.n_excitations
         ut = self.data.displacement_frf()
         ft = np.eye(ne, dtype=complex)

@@ -30,7 +30,7 @@ import logging
 import numpy as np
 
 from ..errors import InputError
-from .forced import ForcedLine, ForcedSystem, line_operator
+from .forced import ForcedLine, forced_system, line_operator
 
 log = logging.getLogger(__name__)
 
@@ -42,14 +42,7 @@ def is_forced(problem) -> bool:
 
 def _system(problem, values):
     m = problem.model
-    v = m.parse(values)
-    theta = m.theta(v)
-    mats = {name: A.assemble(theta.coefficients[name]) for name, A in m.matrices.items()}
-    s = problem.settings
-    aK, aM = s.gamma, 1 - s.gamma
-    aC = s.gamma if s.damping_weight is None else s.damping_weight
-    return ForcedSystem(mats, problem.Pi, problem.PiF, problem.GF, s.c, s.r_force / (1 - s.r_force), aK, aM, aC,
-                        s.solver)
+    return forced_system(problem, m.theta(m.parse(values)))
 
 
 def case_responses(problem, values, directions):
@@ -78,7 +71,7 @@ def case_responses(problem, values, directions):
     ne = data.n_excitations
     ut = problem.ut
     n = problem.Pi.shape[1]
-    Pi = problem.Pi
+    Pi = system.Pi
     for k in range(data.n_freq):
         G = problem.G_lines[k]
         op = line_operator(system, ForcedLine(float(data.omega[k]), G, ut[:, k * ne:(k + 1) * ne],
