@@ -11,9 +11,10 @@ lashing's loss factor 0.06 against 0.02), in one run, prints:
 (c) the reduced basis (:class:`recalage.reduction.forced.ForcedBasis`: modes below 1.5 x the
     highest line, static responses to the 260 sensors and 2 excitations), its build time, and one
     reduced cost evaluation; J and the gradient of the planted parameters against (b);
-(d) the whole reduced update with the defaults (sensor check, localisation, corrections on the
-    basis extended and rebuilt, xi_0 = "auto", noise floor and 95 % intervals): the planted
-    parameters recovered or not, each with its interval.
+(d) the whole reduced update with the defaults (localisation, corrections on the basis extended
+    and rebuilt, xi_0 = "auto", noise floor and 95 % intervals; the sensor check only with
+    ``--check``: no channel fault is planted): the planted parameters recovered or not, each with
+    its interval.
 
 Every time is also given in units of (a), measured in the same run.
 
@@ -43,6 +44,9 @@ def main(argv=None) -> int:
     ap.add_argument("--lines", type=int, default=50)
     ap.add_argument("--no-full", action="store_true", help="skip (b), the full-order cost")
     ap.add_argument("--no-update", action="store_true", help="skip (d), the reduced update")
+    ap.add_argument("--check", action="store_true",
+                    help="run the sensor check in (d) (no channel fault is planted; off by default: on this case it "
+                         "flags clean channels, docs/frf.md)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
 
@@ -107,13 +111,13 @@ def main(argv=None) -> int:
             print("      " + msg, flush=True)
 
         basis._say = say
-        res, tw, tc = _t(lambda: update(red, UpdateSettings(), check=True, adapter=basis, progress=say))
+        res, tw, tc = _t(lambda: update(red, UpdateSettings(), check=a.check, adapter=basis, progress=say))
         v = dict(zip(model.parameter_names, res.values))
         u = res.uncertainty
         out.update(t_update=tw, cpu_update=tc, stop=res.stop_reason, xi_T_initial=res.iterations[0].xi_T,
                    xi_T_final=res.final.xi_T, corrected=list(res.parameters), rebuilds=int(basis.rebuilds),
                    n_basis_final=int(basis.reduced.n_basis), defective=list(res.sensors.defective) if res.sensors else [])
-        print(f"(d) reduced update with the defaults: {tw:.0f} s = {tw / unit:.0f} factorisations (CPU {tc:.0f} s), "
+        print(f"(d) reduced update with the defaults (sensor check {'on' if a.check else 'off'}): {tw:.0f} s = {tw / unit:.0f} factorisations (CPU {tc:.0f} s), "
               f"{res.stop_reason}; xi_T {res.iterations[0].xi_T:.3f} -> {res.final.xi_T:.3f} %; basis "
               f"{basis.reduced.n_basis} vectors, {basis.rebuilds} rebuild(s); channels flagged: "
               f"{', '.join(out['defective']) or 'none'}", flush=True)

@@ -9,6 +9,9 @@ the 95 % intervals of the corrected parameters (true values: 355e9 Pa, 2700 kg/m
 factors of the truth) with its 95 % Clopper-Pearson interval, per parameter, and the truth's own
 xi_T against the floor band of each draw.
 
+``--fixed``: E_7 and eta_3 corrected alone on data without the sensor fault (the intervals
+without the loop's choices).
+
 Usage::
 
     nice -n 5 python studies/coverage_frf.py --draws 50
@@ -28,6 +31,43 @@ import time
 import numpy as np
 
 from coverage import binomial_interval
+
+
+def fixed_draw(seed: int, estimated: bool) -> dict:
+    """The correction of E_7 and eta_3 alone (no sensor fault, no localisation), then the floor and
+    the intervals at the optimum: the intervals' coverage without the loop's choices."""
+    from recalage.cre.forced import ForcedCREProblem
+    from recalage.cre.noise import NoiseModel, noise_floor
+    from recalage.examples.beam import beam_initial, beam_reference
+    from recalage.examples.beam_frf_data import LOSS_FACTORS, beam_frf_measurements
+    from recalage.measurement.frf_data import resonance_lines
+    from recalage.model.damping import with_loss_factors
+    from recalage.updating.correct import correct
+    from recalage.updating.uncertainty import parameter_uncertainty
+
+    full = beam_frf_measurements(seed=seed, bad_sensor=None)
+    data = full.select_frequencies(resonance_lines(full))
+    if estimated:
+        data = dataclasses.replace(data, std=None)
+    model = with_loss_factors(beam_initial(0.10), 0.02)
+    p = ForcedCREProblem(model, data)
+    names = ["E_7", "eta_3"]
+    cor = correct(p, names, model.values)
+    nm = NoiseModel.estimated("reading") if estimated else None
+    u = parameter_uncertainty(p, names, cor.values, nm)
+    fl = noise_floor(p, cor.values, u.noise, n_parameters=2)
+    truth = with_loss_factors(beam_reference(), {str(g + 1): v for g, v in enumerate(LOSS_FACTORS)})
+    true = {"E_7": 355e9, "eta_3": LOSS_FACTORS[2]}
+    lv = np.asarray(u.noise.level, float)
+    out = {"seed": seed, "xi_T_final": p.evaluate(cor.values, element_maps=False).xi_T, "stop": "fixed",
+           "xi_T_truth": p.evaluate(truth.values, element_maps=False).xi_T, "floor": fl.value, "floor_low": fl.low,
+           "floor_high": fl.high, "noise_level": float(lv) if lv.size == 1 else None, "defective": [],
+           "n_lines": int(data.n_freq), "parameters": {}}
+    for i, n in enumerate(u.names):
+        out["parameters"][n] = {"value": float(u.values[i]), "low": float(u.low[i]), "high": float(u.high[i]),
+                                "true": true[n], "at_bound": n in u.bounds,
+                                "inside": bool(u.low[i] <= true[n] <= u.high[i])}
+    return out
 
 
 def one_draw(seed: int, estimated: bool) -> dict:
@@ -114,6 +154,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--draws", type=int, default=50)
     ap.add_argument("--estimated", action="store_true", help="estimate the noise level (default: the data's std)")
+    ap.add_argument("--fixed", action="store_true",
+                    help="correct E_7 and eta_3 only (no sensor fault, no loop): the intervals alone")
     ap.add_argument("--seed0", type=int, default=3000)
     ap.add_argument("--json")
     ap.add_argument("--from-json")
@@ -125,7 +167,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     rows = []
     for d in range(a.draws):
-        rows.append(one_draw(a.seed0 + d, a.estimated))
+        rows.append((fixed_draw if a.fixed else one_draw)(a.seed0 + d, a.estimated))
         print(f"{d + 1} draws, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
         if a.json:
             with open(a.json, "w") as fh:

@@ -99,3 +99,23 @@ def test_reduced_equals_full_on_a_shell_model():
     basis.add_parameters(["K_ACU_beam", "ground_Ry", "eta_ACU_lashing"])
     a, b = p.evaluate(vt, element_maps=False), red.with_model(basis.reduced).evaluate(vt, element_maps=False)
     assert abs(b.xi_T / a.xi_T - 1) < 0.02              # 0.76 % measured
+
+
+@pytest.mark.slow
+def test_workflow_reduces_a_large_frf_model(tmp_path, monkeypatch):
+    """run_procedure on FRFs of a model above REDUCE_ABOVE runs on the reduced basis end to end."""
+    import json
+
+    import recalage.reduction.forced as rf
+    from recalage.workflow import run_procedure
+
+    monkeypatch.setattr(rf, "REDUCE_ABOVE", 100)     # the beam (180 DOF) counts as large
+    ex = load_example("beam-frf")
+    said = []
+    run_procedure(ex.model, ex.data, settings=ex.update, reference=ex.reference, planted=ex.planted,
+                  out=tmp_path / "out", figures_on=False, vtk=False, progress=said.append, name="beam-frf")
+    assert any("reduced basis for the FRF CRE" in s for s in said)
+    r = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert r["defective_sensors"] == ["10"]
+    assert abs(r["parameters"]["E_7"] / 355e9 - 1) < 0.005
+    assert r["uncertainty"]["eta_3"]["low"] <= 0.05 <= r["uncertainty"]["eta_3"]["high"]

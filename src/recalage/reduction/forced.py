@@ -129,9 +129,11 @@ def reduced_forced_problem(problem: ForcedCREProblem, *, n_modes: int | None = N
     return problem.with_model(basis.reduced), basis
 
 
-def forced_adapter(problem, *, above: int = REDUCE_ABOVE, say=None, executor=None):
+def forced_adapter(problem, *, above: int | None = None, say=None, executor=None):
     """(problem, adapter) for :func:`recalage.updating.update`: an FRF problem on a model with more
-    than ``above`` DOF is reduced on a :class:`ForcedBasis` (the adapter); otherwise (problem, None)."""
+    than ``above`` DOF (default :data:`REDUCE_ABOVE`) is reduced on a :class:`ForcedBasis` (the
+    adapter); otherwise (problem, None)."""
+    above = REDUCE_ABOVE if above is None else int(above)
     if not isinstance(problem, ForcedCREProblem) or problem.model.n_dof <= above:
         return problem, None
     red, basis = reduced_forced_problem(problem, progress=say, executor=executor)
