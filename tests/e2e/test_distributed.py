@@ -37,6 +37,32 @@ def test_evaluation_and_gradient_match_the_sequential_run(cluster):
     assert len(cluster.client.scheduler_info()["workers"]) == 2
 
 
+def test_shell_model_on_pardiso_matches_the_sequential_run(cluster):
+    """A SYLDA-like shell model large enough for PARDISO (4.4k DOF, 4 modes): this process uses
+    MKL's default threads, each worker one. Before the factorisations ran in PARDISO's
+    reproducible mode (linalg.PARDISO_CNR_THREADS) they differed by 6e-12 to 3e-11 here (6.0e-11
+    at 28k DOF); now they are the same to the last bit."""
+    from threadpoolctl import ThreadpoolController
+
+    from recalage.examples.sylda import sylda_example
+    from recalage.fe.linalg import pardiso_available
+
+    if not pardiso_available():
+        pytest.skip("PARDISO (pypardiso + MKL) not installed: the shell model would use SuperLU")
+    ex = sylda_example(4000)
+    d = ex.data.select_modes(list(range(4)))
+    seq = CREProblem(ex.model, d)
+    dist = CREProblem(ex.model, d, executor=cluster)
+    v = ex.model.values * np.linspace(0.9, 1.1, ex.model.values.size)
+    with ThreadpoolController().select(internal_api="mkl").limit(limits=2):  # as on a 2-core machine
+        r0, c0 = seq.evaluate(v, n_model_modes=0), seq.cost(v)
+    r1, c1 = dist.evaluate(v, n_model_modes=0), dist.cost(v)
+    for name in ("xi2", "e2", "D2", "substructure", "element", "sensor", "U", "V", "W"):
+        _close(getattr(r0, name), getattr(r1, name))
+    assert abs(c0.J - c1.J) <= 1e-12 * c0.J
+    _close(c0.gradient, c1.gradient)
+
+
 def test_whole_procedure_matches_the_sequential_run(cluster):
     ex = beam_case("paper")
     a = run_procedure(ex.model, ex.data, settings=ex.update, reference=ex.reference)

@@ -20,6 +20,11 @@ from ..errors import ModelError
 log = logging.getLogger(__name__)
 
 SOLVERS = ("auto", "pardiso", "superlu", "dense")
+#: PARDISO's iparm(34), the thread count of its conditional numerical reproducibility (CNR) mode:
+#: results then do not depend on how many threads MKL actually uses (this process, a one-thread
+#: Dask worker, a node with more cores); 0 turns CNR off (faster by the figures in
+#: docs/distributed.md, but results vary in the 11th digit with the thread count)
+PARDISO_CNR_THREADS = 2
 DENSE_LIMIT = 1200
 SMALL_SPARSE = 2000  # below this, SuperLU beats PARDISO's set-up (above it, shell fill makes SuperLU slow)
 
@@ -168,6 +173,18 @@ def _with_diagonal(a: sp.spmatrix) -> sp.csr_matrix:
     return out
 
 
+def _pardisoinit(solver, mtype: int) -> None:
+    """Fill ``solver.iparm`` (a pypardiso solver, nothing factorised yet) with MKL's defaults for ``mtype``."""
+    import ctypes
+
+    init = solver.libmkl.pardisoinit
+    init.restype = None
+    pt_type = ctypes.c_int64 if ctypes.sizeof(ctypes.c_void_p) == 8 else ctypes.c_int32
+    init.argtypes = [ctypes.POINTER(pt_type), ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_int32)]
+    init(solver.pt.ctypes.data_as(ctypes.POINTER(pt_type)), ctypes.byref(ctypes.c_int32(mtype)),
+         solver.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)))
+
+
 class _Pardiso:
     def __init__(self, a: sp.spmatrix, positive: bool, symmetric: bool):
         _locate_mkl()
@@ -191,6 +208,20 @@ class _Pardiso:
             # (10)=13: pivot perturbation 1e-13; (11)=1, (13)=1: scaling and weighted matching.
             for i, v in ((1, 1), (2, 2), (10, 13), (11, 1), (13, 1)):
                 self.solver.set_iparm(i, v)
+        if PARDISO_CNR_THREADS:
+            # iparm(34) > 0: conditional numerical reproducibility (CNR). Without it MKL's parallel
+            # factorisation rounds differently with the number of OpenMP threads, and not always the
+            # same from one run to the next: 6e-12 to 3e-11 relative on the CRE fields of a 4.4k-DOF
+            # shell model, 6.0e-11 at 28k between this process (2 threads) and one-thread Dask
+            # workers. With it every factor, hence every result, is bitwise the same whatever the
+            # thread count (docs/distributed.md; tests/unit/test_reproducible_factorisation.py).
+            if self.mtype == 2:
+                # iparm(1)=0 would make MKL fill in its defaults over iparm(34): take them from
+                # pardisoinit, then the sequential METIS ordering (the parallel one, MKL's default
+                # iparm(2)=3 for this type, excludes CNR)
+                _pardisoinit(self.solver, self.mtype)
+                self.solver.set_iparm(2, 2)
+            self.solver.set_iparm(34, PARDISO_CNR_THREADS)
         try:
             self.solver.factorize(self.a)
         except Exception as exc:  # PyPardisoError carries the code
