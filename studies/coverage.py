@@ -15,7 +15,9 @@ Usage::
     nice -n 5 python studies/coverage.py --draws 200 --noise 0.01 --kind peak
     nice -n 5 python studies/coverage.py --draws 200 --noise 0.01 --kind reading
 
-Prints one block of results; ``--json FILE`` writes the raw numbers.
+Prints one block of results; ``--json FILE`` writes the raw numbers. ``--workers N`` (a local Dask
+cluster) or ``--scheduler ADDRESS`` runs the draws on Dask workers, one task per draw; the rows are
+those of the one-process run, in the same order (docs/distributed.md).
 """
 
 from __future__ import annotations
@@ -82,6 +84,17 @@ def one_draw(seed: int, noise: float, kind: str, given: bool, check: bool, assum
     return out
 
 
+def run_draws(seeds, noise: float, kind: str, given: bool, check: bool, assume: str | None = None, *,
+              executor=None, on_done=None) -> list[dict]:
+    """:func:`one_draw` for every seed, one task per draw on ``executor`` (None: here, in turn).
+
+    ``on_done(done, total)`` is called as draws finish. The rows come back in the order of ``seeds``.
+    """
+    from recalage.executors import run_all
+
+    return run_all(executor, one_draw, [(int(s), noise, kind, given, check, assume) for s in seeds], on_done=on_done)
+
+
 def summarise(rows: list[dict], noise: float, kind: str) -> str:
     lines = [f"noise {100 * noise:g} % of each {'mode peak' if kind == 'peak' else 'reading'}, {len(rows)} draws"]
     per: dict = {}
@@ -139,6 +152,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed0", type=int, default=1000)
     ap.add_argument("--json")
     ap.add_argument("--from-json", help="summarise the draws of an earlier run's --json file")
+    from recalage.compute import add_compute_arguments, compute_executor, settings_from_arguments
+
+    add_compute_arguments(ap)
     a = ap.parse_args(argv)
     if a.from_json:
         with open(a.from_json) as fh:
@@ -146,7 +162,16 @@ def main(argv=None) -> int:
         return 0
     t0 = time.perf_counter()
     rows = []
-    for d in range(a.draws):
+    compute = settings_from_arguments(a)
+    if compute.distributed:
+        def done(k, n):
+            if k % 20 == 0 or k == n:
+                print(f"{k} draws, {time.perf_counter() - t0:.0f} s ({compute.describe()})", file=sys.stderr, flush=True)
+
+        with compute_executor(compute) as ex:
+            rows = run_draws(range(a.seed0, a.seed0 + a.draws), a.noise, a.kind, a.given, not a.no_sensor_check,
+                             a.assume, executor=ex, on_done=done)
+    for d in range(len(rows), a.draws):
         rows.append(one_draw(a.seed0 + d, a.noise, a.kind, a.given, not a.no_sensor_check, a.assume))
         if (d + 1) % 20 == 0:
             print(f"{d + 1} draws, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)

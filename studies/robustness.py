@@ -26,7 +26,11 @@ written yet (``--cases sylda`` says so).
 Usage::
 
     python studies/robustness.py [--seeds 5] [--cases paper single pairs ...] [--sylda-dof 8000 28000]
-        [--sylda-seeds 5] [--tol 0.02] [--json out.json]
+        [--sylda-seeds 5] [--tol 0.02] [--json out.json] [--workers N | --scheduler ADDRESS]
+
+``--workers N`` (a local Dask cluster) or ``--scheduler ADDRESS`` runs the cases on Dask workers, one
+task per case family and seed (:func:`family_runs`); the table is the one-process run's
+(docs/distributed.md).
 """
 
 from __future__ import annotations
@@ -212,6 +216,29 @@ def beam_runs(kind: str, seeds, tol):
 CASES = ("paper", "single", "pairs", "faults", "noise", "remark", "bounds")
 
 
+def family_runs(kind: str, seed: int, tol: float, here: str | None = None) -> list[Run]:
+    """The runs of one case family and one seed (a task of a distributed study).
+
+    ``here``: the studies directory, put on ``sys.path`` (a worker needs it for ``modelform``).
+    """
+    if here is not None and here not in sys.path:
+        sys.path.insert(0, here)
+    if kind == "modelform":
+        from model_form import model_form_runs  # noqa: PLC0415
+
+        return list(model_form_runs([seed], tol))
+    return list(beam_runs(kind, [seed], tol))
+
+
+def map_families(kinds, seeds, tol: float, executor, on_done=None, here: str | None = None) -> list[Run]:
+    """Every (family, seed) of ``kinds`` x ``seeds`` through ``executor`` (one task each), runs in
+    the order of the one-process loop (families, then seeds, then the family's cases)."""
+    from recalage.executors import run_all
+
+    tasks = [(k, int(s), tol, here) for k in kinds for s in seeds]
+    return [r for rs in run_all(executor, family_runs, tasks, on_done=on_done) for r in rs]
+
+
 def table(runs) -> str:
     fams: dict[str, list[Run]] = {}
     for r in runs:
@@ -245,11 +272,28 @@ def main(argv=None):
     ap.add_argument("--sylda-seeds", type=int, default=5)
     ap.add_argument("--json")
     ap.add_argument("--verbose", action="store_true")
+    from recalage.compute import add_compute_arguments, compute_executor, settings_from_arguments
+
+    add_compute_arguments(ap)
     a = ap.parse_args(argv)
-    sys.path.insert(0, __file__.rsplit("/", 1)[0])
+    here = __file__.rsplit("/", 1)[0]
+    sys.path.insert(0, here)
     runs = []
     t0 = time.perf_counter()
-    for kind in a.cases:
+    compute = settings_from_arguments(a)
+    if compute.distributed:
+        if "sylda" in a.cases:
+            raise SystemExit("--workers/--scheduler: the sylda case is not mapped to workers")
+        with compute_executor(compute) as ex:
+            runs = map_families(a.cases, range(a.seeds), a.tol, ex, here=here,
+                                on_done=lambda k, n: print(f"{k}/{n} case families done, "
+                                                           f"{time.perf_counter() - t0:.0f} s", file=sys.stderr,
+                                                           flush=True))
+        for r in runs:
+            print(f"{r.case} seed {r.seed}: channels {'ok' if r.channels_exact else 'WRONG'}, planted "
+                  f"{r.planted_in}/{r.planted_n}, unplanted out {r.unplanted_out}, xi_T {r.xi_T:.3f} / floor "
+                  f"{r.floor:.3f} %, {r.stop}, {r.seconds:.1f} s (on a worker)", file=sys.stderr)
+    for kind in ([] if compute.distributed else a.cases):
         if kind == "sylda":
             raise SystemExit("the sylda case is not written yet (docs/robustness.md, SYLDA): run "
                              "recalage.sylda_demo.run_sylda_demo(dof, seed=...) per draw")

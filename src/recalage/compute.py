@@ -190,6 +190,20 @@ def compute_executor(settings: ComputeSettings | None = None) -> Iterator[Execut
             cluster.close()
 
 
+def add_compute_arguments(parser) -> None:
+    """``--workers N`` and ``--scheduler ADDRESS`` on a study's or benchmark's argparse parser."""
+    g = parser.add_argument_group("distributed runs (docs/distributed.md)")
+    g.add_argument("--workers", type=int, metavar="N", help="run the independent tasks on a local Dask cluster "
+                   "of N worker processes")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run them on a running dask.distributed scheduler "
+                   "(tcp://host:8786 or a scheduler .json file)")
+
+
+def settings_from_arguments(args) -> ComputeSettings:
+    """The :class:`ComputeSettings` of :func:`add_compute_arguments`' options (none: this process)."""
+    return ComputeSettings(scheduler=getattr(args, "scheduler", None), workers=getattr(args, "workers", None))
+
+
 def pickled_size(obj) -> int:
     """Bytes of ``obj`` once pickled (what is shipped to a worker)."""
     return len(pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))

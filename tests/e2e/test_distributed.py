@@ -100,3 +100,30 @@ def test_static_responses_of_the_basis_match_the_one_process_solve(cluster):
     for fam in ("sensors", "mass"):
         assert a[fam].shape == b[fam].shape == (ex.model.n_dof, ex.data.sensors.n)
         _close(a[fam], b[fam])
+
+
+def test_parameter_responses_of_the_basis_on_workers_match_the_one_process_solve(cluster):
+    """AdaptiveBasis.add_parameters with an executor: the responses to the parameters' pieces are
+    solved in blocks on the workers (each factorises K + s M); the basis and the reduced problem's
+    evaluation are those of the one-process basis. A 4.4k-DOF shell model (PARDISO where installed)."""
+    from recalage.examples.sylda import sylda_example
+    from recalage.reduction.adaptive import AdaptiveBasis
+
+    ex = sylda_example(4000)
+    d = ex.data.select_modes(list(range(4)))
+    names = ["E1_ACU_plates", "K_ACU_lashing", "ground_Rx", "K_CUH_beam"]
+    bases = []
+    for executor in (None, cluster):
+        b = AdaptiveBasis(ex.model, d.sensors, n_modes=8, n_parameter_modes=4, executor=executor)
+        n0 = b.reduced.n_basis
+        assert b.add_parameters(names)
+        assert b.reduced.n_basis > n0
+        bases.append(b)
+    a, b = bases
+    assert a.reduced.n_basis == b.reduced.n_basis and a.families == b.families
+    _close(a.reduced.basis, b.reduced.basis)
+    v = ex.model.values * np.linspace(0.95, 1.05, ex.model.values.size)
+    ra = a.problem(d).evaluate(v, n_model_modes=0)
+    rb = b.problem(d).evaluate(v, n_model_modes=0)
+    for name in ("xi2", "e2", "D2", "substructure", "sensor"):
+        _close(getattr(ra, name), getattr(rb, name))

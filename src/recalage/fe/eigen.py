@@ -108,9 +108,15 @@ def modes(K, M, n_modes: int, *, shift_hz: float | None = None, solver: str = "a
             del A  # the factorisation keeps what it needs
         op = spla.LinearOperator((n, n), matvec=lambda x: fac.solve(x), dtype=float)
         ncv = min(n, max(2 * n_modes + 1, n_modes + 20))
+        # a fixed start vector: without v0 ARPACK draws one from a generator whose state lives on in the
+        # process, so the same call gave modes differing within ``tol`` depending on the eigensolves made
+        # before it (two identical reduced bases in one process: xi^2 apart by 2e-12); with it every
+        # run and every Dask worker computes the same modes
+        v0 = np.random.default_rng(20_070_301).standard_normal(n)
         try:
             with single_thread_blas():
-                lam, phi = spla.eigsh(K, k=n_modes, M=M, sigma=sigma, OPinv=op, which="LM", ncv=ncv, tol=tol)
+                lam, phi = spla.eigsh(K, k=n_modes, M=M, sigma=sigma, OPinv=op, which="LM", ncv=ncv, tol=tol,
+                                      v0=v0)
         except spla.ArpackError as exc:  # a singular K - sigma M that the factorisation let through
             raise ModelError(f"the eigensolver failed (n={n}); K - sigma M is probably singular: a mechanism "
                              f"(DOFs with neither stiffness to the supports nor mass). ARPACK: {exc}") from exc

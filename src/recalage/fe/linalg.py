@@ -214,7 +214,7 @@ class _Pardiso:
             # same from one run to the next: 6e-12 to 3e-11 relative on the CRE fields of a 4.4k-DOF
             # shell model, 6.0e-11 at 28k between this process (2 threads) and one-thread Dask
             # workers. With it every factor, hence every result, is bitwise the same whatever the
-            # thread count (docs/distributed.md; tests/unit/test_reproducible_factorisation.py).
+            # thread count (docs/distributed.md; tests/unit/test_reproducible_solves.py).
             if self.mtype == 2:
                 # iparm(1)=0 would make MKL fill in its defaults over iparm(34): take them from
                 # pardisoinit, then the sequential METIS ordering (the parallel one, MKL's default

@@ -115,8 +115,10 @@ class AdaptiveBasis:
     progress : callable, optional
         Receives one line of text per change of basis.
     executor : concurrent.futures.Executor, optional
-        Solves the static responses to the sensor loads in blocks on its workers
-        (:func:`recalage.reduction.basis.static_responses`; :func:`recalage.compute.compute_executor`).
+        Solves the static responses to the sensor loads, and the responses to the pieces of the
+        parameters added by :meth:`add_parameters`, in blocks on its workers
+        (:func:`recalage.reduction.basis.static_responses`, :func:`~recalage.reduction.basis.parameter_responses`;
+        :func:`recalage.compute.compute_executor`).
 
     Attributes
     ----------
@@ -198,7 +200,8 @@ class AdaptiveBasis:
         Phi = self._phi[:, :min(self.n_parameter_modes, self._phi.shape[1])]
         K, M = m.stiffness(), m.mass()  # Rayleigh quotients: Ritz modes carry no eigenvalues
         w2 = np.clip(np.einsum("ij,ij->j", Phi, K @ Phi) / np.einsum("ij,ij->j", Phi, M @ Phi), 0, None)
-        return parameter_responses(m, self._fac, Phi, w2, m.parameter_index(list(names)))
+        return parameter_responses(m, self._fac, Phi, w2, m.parameter_index(list(names)), executor=self.executor,
+                                   A=self._A, solver=sparse_solver(self.solver, m.n_dof))
 
     def add_parameters(self, names: Sequence[str]) -> bool:
         """Extend the basis with the responses to the pieces of ``names`` (those not added yet).

@@ -213,8 +213,15 @@ def static_responses(fac: Factorization, Pi: sp.spmatrix, M: sp.spmatrix,
     return out
 
 
+def _solve_chunk(A: sp.spmatrix, B: np.ndarray, solver: str) -> np.ndarray:
+    """Worker task of :func:`parameter_responses`: factorise ``A`` (SPD) here and solve ``A X = B``."""
+    fac = factorize(A, symmetric=True, positive=True, solver=solver)
+    return np.asarray(fac.solve(B)).reshape(A.shape[0], -1)
+
+
 def parameter_responses(model: Model, fac: Factorization, Phi: np.ndarray, w2: np.ndarray, parameters,
-                        *, values=None) -> np.ndarray:
+                        *, values=None, executor=None, A: sp.spmatrix | None = None, solver: str = "auto",
+                        n_chunks: int | None = None) -> np.ndarray:
     """K^-1 (dK/dk_p) Phi and K^-1 (dM/dk_p) Phi w^2 for the parameter indices ``parameters``.
 
     Parameters
@@ -227,6 +234,15 @@ def parameter_responses(model: Model, fac: Factorization, Phi: np.ndarray, w2: n
     w2 : ndarray, shape (k,)
         Their squared circular frequencies [rad^2/s^2] (non-negative).
     parameters : sequence of int
+    executor : concurrent.futures.Executor, optional
+        With ``A``: the loads (made here) are split into ``n_chunks`` blocks of columns (default
+        2), each solved by a task that factorises ``A`` itself (``A`` shipped once per worker by
+        :class:`recalage.compute.DaskExecutor`); the columns agree with the one-process solve to
+        round-off (a block of right-hand sides may round differently from another: 1e-15).
+    A : sparse, shape (n, n), optional
+        K + s M (what ``fac`` factorises), for the tasks.
+    solver : str
+        Factorisation of the tasks.
 
     Returns
     -------
@@ -242,7 +258,15 @@ def parameter_responses(model: Model, fac: Factorization, Phi: np.ndarray, w2: n
             loads.append((model.mass_derivative(int(p), theta=th) @ Phi) * w2)
     if not loads:
         return np.zeros((model.n_dof, 0))
-    return np.asarray(fac.solve(np.column_stack(loads))).reshape(model.n_dof, -1)
+    B = np.column_stack(loads)
+    if executor is not None and A is not None:
+        from ..executors import run_all
+
+        k = max(1, min(int(n_chunks or 2), B.shape[1]))
+        cuts = np.array_split(np.arange(B.shape[1]), k)
+        parts = run_all(executor, _solve_chunk, [(A, np.ascontiguousarray(B[:, c]), solver) for c in cuts])
+        return np.column_stack(parts)
+    return np.asarray(fac.solve(B)).reshape(model.n_dof, -1)
 
 
 def candidate_vectors(model: Model, Pi: sp.spmatrix, *, values=None, n_modes: int = 20,
@@ -271,7 +295,8 @@ def candidate_vectors(model: Model, Pi: sp.spmatrix, *, values=None, n_modes: in
     factorization : Factorization, optional
         A factorisation of K + s M at ``values`` to reuse.
     executor : concurrent.futures.Executor, optional
-        Runs the static responses to the sensor loads in blocks (:func:`static_responses`).
+        Runs the static responses to the sensor loads and the parameter responses in blocks
+        (:func:`static_responses`, :func:`parameter_responses`).
 
     Returns
     -------
@@ -301,7 +326,8 @@ def candidate_vectors(model: Model, Pi: sp.spmatrix, *, values=None, n_modes: in
         idx = np.arange(len(model.parameters)) if parameters is None else model.parameter_index(list(parameters))
         nm = md.shapes.shape[1] if n_parameter_modes is None else min(n_parameter_modes, md.shapes.shape[1])
         X = parameter_responses(model, fac, md.shapes[:, :nm], np.clip(md.omega2[:nm], 0, None), idx,
-                                values=values)
+                                values=values, executor=executor, A=A,
+                                solver=sparse_solver(solver if solver != "dense" else "auto", model.n_dof))
         if X.shape[1]:
             out["parameters"] = X
     for k, v in out.items():

@@ -1,12 +1,14 @@
-"""PARDISO's factorisations give bitwise the same solutions whatever the number of MKL threads.
+"""Solves that give bitwise the same results whatever the thread count or what ran before.
 
-The cause of the 6.0e-11 difference between a 28k-DOF evaluation in this process and on Dask
+PARDISO's factorisations, whatever the number of MKL threads. The cause of the 6.0e-11 difference between a 28k-DOF evaluation in this process and on Dask
 workers (docs/distributed.md): MKL PARDISO's parallel factorisation rounds differently with its
 thread count (the process: all cores; a worker: one thread). recalage factorises in PARDISO's
 conditional numerical reproducibility mode (iparm(34), ``linalg.PARDISO_CNR_THREADS``); with it
 off, these tests fail (measured: 1e-13 to 1e-11 relative differences between 1 and 2 threads).
 A solve of several right-hand sides at once may still round differently from one column at a time
 (MKL's kernels depend on the block: 1e-15 relative), within the 1e-12 that distributed runs keep.
+
+ARPACK's eigensolves, whatever eigensolves ran before in the process (its start vector is fixed).
 """
 
 import numpy as np
@@ -15,7 +17,7 @@ import scipy.sparse as sp
 
 from recalage.fe import linalg
 
-pytestmark = pytest.mark.skipif(not linalg.pardiso_available(), reason="PARDISO (pypardiso + MKL) not installed")
+needs_pardiso = pytest.mark.skipif(not linalg.pardiso_available(), reason="PARDISO (pypardiso + MKL) not installed")
 
 
 def _mkl_threads(n):
@@ -50,6 +52,7 @@ def _solutions(A, positive, rhs):
     return out
 
 
+@needs_pardiso
 @pytest.mark.parametrize("kind", ["spd", "saddle"])
 def test_solutions_do_not_depend_on_the_thread_count(kind):
     L = _laplacian_3d(22)  # 10,648 unknowns (the saddle: 21,296)
@@ -60,3 +63,15 @@ def test_solutions_do_not_depend_on_the_thread_count(kind):
         assert np.array_equal(x, sols[0]), float(np.abs(x - sols[0]).max() / np.abs(sols[0]).max())
     # and they are solutions
     assert np.abs(A @ sols[0] - rhs).max() <= 1e-8 * np.abs(rhs).max()
+
+
+def test_sparse_eigensolve_is_the_same_on_every_call():
+    """ARPACK's start vector is fixed: the same modes whatever eigensolves ran before in the process
+    (without v0 the second call differed from the first within the solver's tolerance)."""
+    from recalage.fe.eigen import modes
+
+    K = _laplacian_3d(12)  # 1,728 DOF: the sparse path
+    M = sp.identity(K.shape[0], format="csr")
+    a = modes(K, M, 6, dense=False, solver="superlu")
+    b = modes(K, M, 6, dense=False, solver="superlu")
+    assert np.array_equal(a.omega2, b.omega2) and np.array_equal(a.shapes, b.shapes)
