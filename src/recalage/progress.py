@@ -2,7 +2,8 @@
 
 The library reports progress through plain callbacks: ``step(text)`` for one line per step (the
 basis built, an iteration started, a channel corrected), ``modes(done, total)`` as the per-mode
-solves of one evaluation finish, ``evaluation(n, J, best_xi_T)`` after each cost evaluation of a
+solves of one evaluation finish, ``frequencies(done, total)`` as the frequency-line solves of one
+evaluation on FRF data finish, ``evaluation(n, J, best_xi_T)`` after each cost evaluation of a
 correction. :class:`ProgressHooks` carries the three; a bare callable is taken as ``step``.
 Showing them (a bar on a terminal, plain lines in a log) is the command line's job
 (:mod:`recalage.cli.progress`).
@@ -21,11 +22,25 @@ from typing import Callable
 
 @dataclass(frozen=True)
 class ProgressHooks:
-    """Optional callbacks for the steps, the per-mode solves and the correction evaluations."""
+    """Optional callbacks for the steps, the per-mode (or per-frequency) solves and the correction evaluations."""
 
     step: Callable[[str], None] | None = None
     modes: Callable[[int, int], None] | None = None
     evaluation: Callable[[int, float, float], None] | None = None
+    frequencies: Callable[[int, int], None] | None = None
+
+    def solves(self, data) -> Callable[[int, int], None] | None:
+        """The counter of one evaluation's independent solves for ``data``: ``frequencies`` for FRF
+        data (one solve per frequency line; ``modes`` when no ``frequencies`` hook is given), ``modes``
+        for modal data.
+
+        >>> h = ProgressHooks(modes=print, frequencies=len)
+        >>> h.solves(object()) is print
+        True
+        """
+        if hasattr(data, "n_excitations") and self.frequencies is not None:
+            return self.frequencies
+        return self.modes
 
     @classmethod
     def of(cls, progress) -> "ProgressHooks":

@@ -111,6 +111,33 @@ def test_evaluate_and_sensors_write_a_report(tmp_path, capsys):
     assert "gain → corrected" in (tmp_path / "s" / "report.html").read_text(encoding="utf-8")
 
 
+def test_reports_on_frf_data(tmp_path, capsys, caplog):
+    """sensors on the beam-FRF example writes a complete report (the sensor section on FRF cases,
+    labelled by frequency line and excitation); an evaluation's report has the FRF section."""
+    import logging
+
+    from recalage.cre.forced import problem_for
+    from recalage.examples.registry import load_example
+    from recalage.report.html import ReportContext, write_report
+
+    with caplog.at_level(logging.WARNING, logger="recalage.report"):
+        assert main(["sensors", "example:beam-frf", "--out", str(tmp_path / "s"), "--quiet"]) == 0
+        ex = load_example("beam-frf")
+        res = problem_for(ex.model, ex.data).evaluate()
+        (tmp_path / "e").mkdir()
+        names = [f.name for f in write_report(tmp_path / "e", ReportContext(
+            name=ex.name, command="evaluate", summary=res.to_dict(), model=ex.model, data=ex.data, initial=res))]
+    assert not [r for r in caplog.records if "failed" in r.getMessage()], [r.getMessage() for r in caplog.records]
+    page = (tmp_path / "s" / "report.html").read_text(encoding="utf-8")
+    p = _parse(page)
+    assert p.errors == [] and p.stack == [] and len(p.imgs) >= 2
+    assert ">Sensors</h2>" in page and "gain → corrected" in page
+    assert "Which frequency lines (and excitations) make each channel" in page
+    assert {"report.html", "frf_overlay_F90.png", "frf_overlay_F44.png", "frf_lines.png", "sensors.png"} <= set(names)
+    page = (tmp_path / "e" / "report.html").read_text(encoding="utf-8")
+    assert ">FRFs: test against model</h2>" in page and ">Sensors</h2>" in page
+
+
 def _chromium():
     for n in ("chromium", "chromium-browser", "google-chrome"):
         if shutil.which(n):

@@ -70,3 +70,20 @@ def test_hooks_from_a_callable():
     h.say("a")
     h.on_evaluation(1, 2.0, 3.0)
     assert got == ["a"] and ProgressHooks.of(h) is h and ProgressHooks.of(None).step is None
+
+
+def test_frf_solves_are_counted_as_frequency_lines(capsys):
+    """On FRF data the independent solves are frequency lines: their counter says so."""
+    from recalage.examples.registry import load_example
+
+    s = io.StringIO()
+    p = TerminalProgress(stream=s, tty=False, interval=0.0)
+    h = p.hooks()
+    frf = load_example("beam-frf").data
+    assert h.solves(frf) == h.frequencies and h.solves(load_example("beam").data) == h.modes
+    for k in range(1, frf.n_freq + 1):
+        h.solves(frf)(k, frf.n_freq)
+    assert f"frequency lines: {frf.n_freq}/{frf.n_freq}" in s.getvalue().splitlines()
+    assert main(["sensors", "example:beam-frf"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert any(l.startswith("frequency lines: ") for l in err) and not any(l.startswith("per-mode") for l in err)

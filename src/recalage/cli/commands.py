@@ -218,7 +218,7 @@ def evaluate_cmd(args) -> int:
     cre = _cre_settings(args, src.cre)
     with captured_warnings() as logged, compute_executor(_compute_settings(args, src)) as ex:
         res = problem_for(src.model, src.data, cre, executor=ex,
-                          progress=None if hooks is None else hooks.modes).evaluate()
+                          progress=None if hooks is None else hooks.solves(src.data)).evaluate()
     prog.close()
     from ..report.export import check_finite_result
 
@@ -272,7 +272,7 @@ def sensors_cmd(args) -> int:
     cre = _cre_settings(args, src.cre)
     with captured_warnings() as logged, compute_executor(_compute_settings(args, src)) as ex:
         rep = check_sensors(problem_for(src.model, src.data, cre, executor=ex,
-                                       progress=None if hooks is None else hooks.modes),
+                                       progress=None if hooks is None else hooks.solves(src.data)),
                             correct=not args.remove_only, progress=None if hooks is None else hooks.step)
     prog.close()
     if args.json:

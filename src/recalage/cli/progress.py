@@ -1,9 +1,9 @@
 """The command line's one progress adapter: library callbacks -> a bar on a terminal, lines otherwise.
 
-On a terminal (stderr is a TTY) the per-mode solves and the correction's evaluations are tqdm
-bars and the step lines are written above them; otherwise each step is one plain line and the
-counters give at most one line every ``interval`` seconds (and their last one); with ``quiet``
-nothing at all.
+On a terminal (stderr is a TTY) the per-mode (on FRF data, per-frequency-line) solves and the
+correction's evaluations are tqdm bars and the step lines are written above them; otherwise each
+step is one plain line and the counters give at most one line every ``interval`` seconds (and
+their last one); with ``quiet`` nothing at all.
 """
 
 from __future__ import annotations
@@ -43,7 +43,8 @@ class TerminalProgress:
         """The callbacks to hand to the library (None when quiet)."""
         if self.quiet:
             return None
-        return ProgressHooks(step=self.step, modes=self.modes, evaluation=self.evaluation)
+        return ProgressHooks(step=self.step, modes=self.modes, evaluation=self.evaluation,
+                             frequencies=self.frequencies)
 
     def step(self, text: str) -> None:
         if self.quiet:
@@ -58,6 +59,12 @@ class TerminalProgress:
         if self.quiet or (self.tty and self._bar_kind == "evaluation"):
             return  # within a correction the evaluation bar is the one that moves
         self._count("modes", "per-mode solves", done, total, f"per-mode solves: {done}/{total}")
+
+    def frequencies(self, done: int, total: int) -> None:
+        """The frequency-line solves of one evaluation on FRF data."""
+        if self.quiet or (self.tty and self._bar_kind == "evaluation"):
+            return
+        self._count("frequencies", "frequency lines", done, total, f"frequency lines: {done}/{total}")
 
     def evaluation(self, n: int, J: float, best_xi_T: float) -> None:
         if self.quiet:
@@ -78,7 +85,7 @@ class TerminalProgress:
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, desc=desc, file=self.stream, leave=False, dynamic_ncols=True,
-                             unit="eval" if kind == "evaluation" else "mode")
+                             unit={"evaluation": "eval", "frequencies": "line"}.get(kind, "mode"))
             self._bar_kind = kind
         return self._bar
 

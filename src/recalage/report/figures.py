@@ -177,8 +177,9 @@ def sensor_figure(labels, indicator, *, flagged: dict, z_threshold: float, title
     return fig
 
 
-def sensor_per_mode_figure(labels, per_mode, weights, mode_labels, *, title: str):
-    """Each mode's share of every channel's weighted misfit (stacked, largest channels)."""
+def sensor_per_mode_figure(labels, per_mode, weights, mode_labels, *, title: str, case: str = "mode"):
+    """Each mode's share of every channel's weighted misfit (stacked, largest channels); ``case``
+    names the columns in the legend ("mode", or "" for FRF cases labelled "f Hz/excitation")."""
     per = np.asarray(per_mode, float) * np.asarray(weights, float)[None, :]
     tot = per.sum(axis=1)
     lab, _, rest = _top(labels, tot)
@@ -188,7 +189,7 @@ def sensor_per_mode_figure(labels, per_mode, weights, mode_labels, *, title: str
     bottom = np.zeros(len(lab))
     for j in range(per.shape[1]):
         v = 100 * per[idx, j] / big
-        ax.bar(range(len(lab)), v, bottom=bottom, label=f"mode {mode_labels[j]}")
+        ax.bar(range(len(lab)), v, bottom=bottom, label=f"{case} {mode_labels[j]}".strip())
         bottom += v
     ax.set_xticks(range(len(lab)))
     ax.set_xticklabels(lab, rotation=90 if len(lab) > 12 else 0, fontsize=7)

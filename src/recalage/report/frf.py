@@ -25,13 +25,18 @@ def model_frf(model, values, data, frequencies_hz) -> np.ndarray:
     return r.in_units(data.quantity)
 
 
-def frf_overlay_figure(f_dense, before, after, f_meas, meas, labels, excitation: str, *, title: str, unit: str):
-    """|H| of a few channels: measured points, initial and final model curves (log scale)."""
+def frf_overlay_figure(f_dense, before, after, f_meas, meas, labels, excitation: str, *, title: str, unit: str,
+                       labels_of: tuple = ("initial model", "updated model")):
+    """|H| of a few channels: measured points, initial and final model curves (log scale); a curve whose
+    label in ``labels_of`` is None is not drawn (an evaluation has one model)."""
     n = len(labels)
     fig, axes = F.new_figure(8.5, 1.9 * n + 0.6, nrows=n, ncols=1, sharex=True, squeeze=False)
     for k, ax in enumerate(axes[:, 0]):
-        ax.semilogy(f_dense, np.abs(before[k]), color=F.C_OTHER, lw=1, label="initial model")
-        ax.semilogy(f_dense, np.abs(after[k]), color=F.C_MODEL, lw=1.2, label="updated model")
+        if labels_of[1] is None:
+            ax.semilogy(f_dense, np.abs(before[k]), color=F.C_MODEL, lw=1.2, label=labels_of[0])
+        else:
+            ax.semilogy(f_dense, np.abs(before[k]), color=F.C_OTHER, lw=1, label=labels_of[0])
+            ax.semilogy(f_dense, np.abs(after[k]), color=F.C_MODEL, lw=1.2, label=labels_of[1])
         ax.semilogy(f_meas, np.abs(meas[k]), "o", ms=3.5, color=F.C_TEST, label="measured (lines used)")
         ax.set_ylabel(f"channel {labels[k]}\n|FRF| [{unit}]")
         ax.grid(True, which="both", alpha=0.3)
@@ -78,8 +83,10 @@ def frf_section(ctx: ReportContext) -> Section | None:
     from ..measurement.frf_data import FRFData
 
     data = ctx.data
-    if not isinstance(data, FRFData) or ctx.model is None or ctx.update is None:
+    if not isinstance(data, FRFData) or ctx.model is None:
         return None
+    if ctx.update is None:
+        return _evaluation_section(ctx, data) if hasattr(ctx.initial, "case_line") else None
     up = ctx.update
     fdata = up.problem.data if getattr(up, "problem", None) is not None else data
     res0, res1 = up.initial.result, up.final.result
@@ -120,4 +127,38 @@ def frf_section(ctx: ReportContext) -> Section | None:
                         [[l, f"{a:.3g}", f"{b:.3g}"] for l, a, b in zip(fdata.excitations.labels, res0.force_T, ft)],
                         caption="Misfit of the measured force amplitudes (a badly placed or measured force "
                                 "stands out)", classes=["", "num", "num"]))
+    return Section("frf", "FRFs: test against model", blocks)
+
+
+def _evaluation_section(ctx: ReportContext, data) -> Section:
+    """The FRF section of an evaluation (no update): measured against the model, the error per line."""
+    res = ctx.initial
+    f = data.frequencies_hz
+    f_dense = np.linspace(max(f.min() * 0.5, f.min() - 0.1 * (f.max() - f.min())), f.max() * 1.05, 400)
+    f_dense = np.unique(np.concatenate([f_dense, f]))
+    v = np.array([res.parameters[n] for n in ctx.model.parameter_names], float) if res.parameters else None
+    H = model_frf(ctx.model, v, data, f_dense)
+    unit = {"displacement": "m/N", "velocity": "m/s/N", "acceleration": "m/s²/N"}[data.quantity]
+    pick = list(np.argsort(-res.sensor_T))[:4]
+    blocks = [paragraph(f"{data.n_freq} frequency lines, {data.n_excitations} excitations "
+                        f"({', '.join(data.excitations.labels)}), {data.sensors.n} channels, {data.quantity} per "
+                        f"force; estimator {data.estimator}. Model FRFs from a direct frequency response of the "
+                        "model evaluated (its damping included).")]
+    for e in range(data.n_excitations):
+        lab = data.excitations.labels[e]
+        blocks.append(FigureBlock(f"frf_overlay_{lab}.png", lambda e=e, lab=lab: frf_overlay_figure(
+            f_dense, H[pick, e], H[pick, e], f, data.frf[pick, e], data.sensors.labels[pick], lab,
+            title=F.title_of(ctx.name, f"measured and model FRFs, excitation {lab}", res.xi_T), unit=unit,
+            labels_of=("model", None)),
+            f"Modulus of the FRFs of the channels with the largest misfit for excitation {lab}: measured at "
+            "the lines used, and the model."))
+    xi_line, sub = _line_shares(res)
+    blocks.append(FigureBlock("frf_lines.png", lambda: line_error_figure(
+        f, sub, res.substructures, xi_line, title=F.title_of(ctx.name, "CRE per frequency line", res.xi_T)),
+        "The CRE of each frequency line over the excitations, split by substructure: which lines, and where "
+        "in the structure, the model misses."))
+    blocks.append(table(["excitation", "force indicator"],
+                        [[l, f"{a:.3g}"] for l, a in zip(data.excitations.labels, res.force_T)],
+                        caption="Misfit of the measured force amplitudes (a badly placed or measured force "
+                                "stands out)", classes=["", "num"]))
     return Section("frf", "FRFs: test against model", blocks)

@@ -200,6 +200,19 @@ def correlation_section(ctx: ReportContext) -> Section | None:
 
 
 # ----------------------------------------------------------------------------------- sensors
+def _case_weights_labels(data, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Weights z_j and labels of the n columns of a per-mode array: the modes of modal data, the
+    (frequency line, excitation) cases of FRF data (as :class:`recalage.cre.forced.ForcedCREResult`)."""
+    if data is not None and hasattr(data, "n_excitations") and data.n_freq * data.n_excitations == n:
+        ne = data.n_excitations
+        labels = np.array([f"{data.frequencies_hz[k]:g} Hz/{data.excitations.labels[e]}"
+                           for k in range(data.n_freq) for e in range(ne)])
+        return np.repeat(data.weights, ne) / ne, labels
+    if data is not None and getattr(data, "weights", None) is not None and len(data.weights) == n:
+        return data.weights, getattr(data, "mode_labels", np.arange(1, n + 1))
+    return np.full(n, 1 / n), np.arange(1, n + 1)
+
+
 def sensors_section(ctx: ReportContext) -> Section | None:
     r = ctx.initial
     labels = indicator = per_mode = weights = mode_labels = None
@@ -209,8 +222,7 @@ def sensors_section(ctx: ReportContext) -> Section | None:
     elif ctx.sensors is not None:
         sc = ctx.sensors.initial
         labels, indicator, per_mode = sc.labels, sc.indicator, sc.per_mode
-        weights = ctx.data.weights if ctx.data is not None else np.full(per_mode.shape[1], 1 / per_mode.shape[1])
-        mode_labels = ctx.data.mode_labels if ctx.data is not None else np.arange(1, per_mode.shape[1] + 1)
+        weights, mode_labels = _case_weights_labels(ctx.data, per_mode.shape[1])
     if labels is None:
         return None
     flagged = _flagged(ctx)
@@ -243,9 +255,13 @@ def sensors_section(ctx: ReportContext) -> Section | None:
                 title=F.title_of(ctx.name, "channel misfit on the structure", xi)),
                 "Every channel as a point at its node, coloured by its misfit (log scale); flagged channels "
                 "circled in red and named."))
+    frf = hasattr(ctx.data, "n_excitations")
     blocks.append(FigureBlock("sensors_per_mode.png", lambda: F.sensor_per_mode_figure(
-        labels, per_mode, weights, mode_labels, title=F.title_of(ctx.name, "sensor indicator per mode", xi)),
-        "Which modes make each channel's misfit (weighted by the mode weights z_j)."))
+        labels, per_mode, weights, mode_labels, case="" if frf else "mode",
+        title=F.title_of(ctx.name, "sensor indicator per frequency line and excitation" if frf
+                         else "sensor indicator per mode", xi)),
+        "Which frequency lines (and excitations) make each channel's misfit (weighted by the line weights)."
+        if frf else "Which modes make each channel's misfit (weighted by the mode weights z_j)."))
     order = np.argsort(-np.asarray(indicator))[:15]
     tot = float(np.sum(indicator)) or 1.0
     blocks.append(table(["channel", "misfit [-]", "share [%]", "flagged"],
