@@ -78,6 +78,16 @@ class ComputeSettings:
         return "this process"
 
 
+def _importable(name: str) -> bool:
+    """Whether module ``name`` can be imported here (run on the workers)."""
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
 def _nbytes(x, depth: int = 0) -> int:
     """Estimated bytes of ``x`` (arrays, sparse matrices, and containers / dataclasses of them)."""
     if isinstance(x, np.ndarray):
@@ -110,6 +120,39 @@ class DaskExecutor(Executor):
         self.client = client
         self.cache = cache
         self._shared: OrderedDict = OrderedDict()  # id -> (object, dask future)
+        self._importable: dict = {}  # module name -> importable on every worker
+
+    def _check_importable(self, fn) -> None:
+        """Refuse a task whose function the workers cannot import (InputError), once per module.
+
+        A function is sent by reference (its module and name) unless it lives in the ``__main__``
+        of a script (sent by value); a worker that cannot import its module would fail to read the
+        task and the run would wait for it for ever.
+        """
+        while hasattr(fn, "func"):  # functools.partial
+            fn = fn.func
+        mod = getattr(fn, "__module__", None)
+        if not mod or mod in ("__main__", "builtins") or mod in self._importable:
+            if mod in self._importable and not self._importable[mod]:
+                raise InputError(self._not_importable(fn, mod))
+            return
+        try:
+            import cloudpickle
+
+            if mod in cloudpickle.list_registry_pickle_by_value():
+                return
+        except (ImportError, AttributeError):  # pragma: no cover - cloudpickle comes with distributed
+            pass
+        answers = self.client.run(_importable, mod)
+        self._importable[mod] = bool(answers) and all(answers.values())
+        if not self._importable[mod]:
+            raise InputError(self._not_importable(fn, mod))
+
+    @staticmethod
+    def _not_importable(fn, mod: str) -> str:
+        return (f"distributed run: the workers cannot import module '{mod}' of task "
+                f"{getattr(fn, '__qualname__', fn)!r}; put it in an installed package (the same on every "
+                "worker), or run the study as a script (its functions are then sent by value)")
 
     def _arg(self, a):
         if _nbytes(a) < SCATTER_BYTES:
@@ -126,6 +169,7 @@ class DaskExecutor(Executor):
         return fut
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
+        self._check_importable(fn)
         df = self.client.submit(fn, *[self._arg(a) for a in args], pure=False,
                                 **{k: self._arg(v) for k, v in kwargs.items()})
         out: Future = Future()

@@ -127,3 +127,36 @@ def test_parameter_responses_of_the_basis_on_workers_match_the_one_process_solve
     rb = b.problem(d).evaluate(v, n_model_modes=0)
     for name in ("xi2", "e2", "D2", "substructure", "sensor"):
         _close(getattr(ra, name), getattr(rb, name))
+
+
+def test_a_task_the_workers_cannot_import_is_a_clear_error(cluster, tmp_path, monkeypatch):
+    """A function from a module only this process can import: an InputError naming it, not a hang."""
+    import importlib
+
+    from recalage.errors import InputError
+    from recalage.executors import run_all
+
+    (tmp_path / "only_here_study.py").write_text("def draw(seed):\n    return seed * 2\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("only_here_study")
+    assert run_all(None, mod.draw, [(1,), (2,)]) == [2, 4]
+    with pytest.raises(InputError, match="cannot import module 'only_here_study'"):
+        run_all(cluster, mod.draw, [(1,), (2,)])
+    assert run_all(cluster, int, [("3",), ("4",)]) == [3, 4]  # the cluster still works
+
+
+def test_frequency_lines_of_an_frf_evaluation_on_workers_match_the_sequential_run(cluster):
+    """The forced-vibration CRE: one task per frequency line on the workers, same indicators and gradient."""
+    from recalage.cre.forced import problem_for
+    from recalage.examples.registry import load_example
+
+    ex = load_example("beam-frf")
+    seq = problem_for(ex.model, ex.data)
+    dist = problem_for(ex.model, ex.data, executor=cluster)
+    v = ex.model.values * np.linspace(0.95, 1.05, ex.model.values.size)
+    r0, r1 = seq.evaluate(v), dist.evaluate(v)
+    for name in ("xi2", "e2", "D2", "substructure", "element", "sensor", "U"):
+        _close(getattr(r0, name), getattr(r1, name))
+    c0, c1 = seq.cost(v), dist.cost(v)
+    assert abs(c0.J - c1.J) <= 1e-12 * c0.J
+    _close(c0.gradient, c1.gradient)
