@@ -75,3 +75,17 @@ def test_sparse_eigensolve_is_the_same_on_every_call():
     a = modes(K, M, 6, dense=False, solver="superlu")
     b = modes(K, M, 6, dense=False, solver="superlu")
     assert np.array_equal(a.omega2, b.omega2) and np.array_equal(a.shapes, b.shapes)
+
+
+@pytest.mark.parametrize("value, expected", [("0", "0"), ("4", "4"), ("two", "2")])
+def test_reproducible_mode_from_the_environment(value, expected):
+    """RECALAGE_PARDISO_CNR_THREADS sets iparm(34) at import (a bad value: a warning and the default 2)."""
+    import os
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", "from recalage.fe import linalg; print(linalg.PARDISO_CNR_THREADS)"],
+                       env={**os.environ, "RECALAGE_PARDISO_CNR_THREADS": value}, capture_output=True, text=True,
+                       check=True)
+    assert r.stdout.strip() == expected
+    assert ("not a non-negative integer" in r.stderr) == (value == "two")

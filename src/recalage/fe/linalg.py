@@ -19,12 +19,28 @@ from ..errors import ModelError
 
 log = logging.getLogger(__name__)
 
-SOLVERS = ("auto", "pardiso", "superlu", "dense")
+
+def _cnr_threads() -> int:
+    """iparm(34) from ``RECALAGE_PARDISO_CNR_THREADS`` (default 2; 0 turns the reproducible mode off)."""
+    import os
+
+    text = os.environ.get("RECALAGE_PARDISO_CNR_THREADS", "2").strip()
+    if not text.isdigit():
+        log.warning("environment variable RECALAGE_PARDISO_CNR_THREADS=%r is not a non-negative integer: "
+                    "2 is used", text)
+        return 2
+    return int(text)
+
+
 #: PARDISO's iparm(34), the thread count of its conditional numerical reproducibility (CNR) mode:
 #: results then do not depend on how many threads MKL actually uses (this process, a one-thread
-#: Dask worker, a node with more cores); 0 turns CNR off (faster by the figures in
-#: docs/distributed.md, but results vary in the 11th digit with the thread count)
-PARDISO_CNR_THREADS = 2
+#: Dask worker); they do depend on this value, which must be the same in every process of a run
+#: (environment variable RECALAGE_PARDISO_CNR_THREADS, read at import; 0: CNR off, results then vary
+#: in the 11th digit with the thread count). Measured on 2 cores only (docs/distributed.md).
+PARDISO_CNR_THREADS = _cnr_threads()
+
+SOLVERS = ("auto", "pardiso", "superlu", "dense")
+
 DENSE_LIMIT = 1200
 SMALL_SPARSE = 2000  # below this, SuperLU beats PARDISO's set-up (above it, shell fill makes SuperLU slow)
 
