@@ -40,7 +40,6 @@ def _cnr_threads() -> int:
 PARDISO_CNR_THREADS = _cnr_threads()
 
 SOLVERS = ("auto", "pardiso", "superlu", "dense")
-
 DENSE_LIMIT = 1200
 SMALL_SPARSE = 2000  # below this, SuperLU beats PARDISO's set-up (above it, shell fill makes SuperLU slow)
 
