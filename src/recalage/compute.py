@@ -219,10 +219,6 @@ def compute_executor(settings: ComputeSettings | None = None) -> Iterator[Execut
         # one BLAS thread per worker process unless asked otherwise: the workers are the parallelism
         env = {k: str(s.threads_per_worker) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
                                                         "OPENBLAS_NUM_THREADS")}
-        # PARDISO's reproducible mode with this process's setting: the same factors in every process
-        from .fe import linalg
-
-        env["RECALAGE_PARDISO_CNR_THREADS"] = str(linalg.PARDISO_CNR_THREADS)
         cluster = LocalCluster(n_workers=int(s.workers), threads_per_worker=s.threads_per_worker,
                                processes=True, memory_limit=s.memory_limit, dashboard_address=":0",
                                env=env)

@@ -1,12 +1,14 @@
 """Solves that give bitwise the same results whatever the thread count or what ran before.
 
-PARDISO's factorisations, whatever the number of MKL threads. The cause of the 6.0e-11 difference between a 28k-DOF evaluation in this process and on Dask
-workers (docs/distributed.md): MKL PARDISO's parallel factorisation rounds differently with its
-thread count (the process: all cores; a worker: one thread). recalage factorises in PARDISO's
-conditional numerical reproducibility mode (iparm(34), ``linalg.PARDISO_CNR_THREADS``); with it
-off, these tests fail (measured: 1e-13 to 1e-11 relative differences between 1 and 2 threads).
-A solve of several right-hand sides at once may still round differently from one column at a time
-(MKL's kernels depend on the block: 1e-15 relative), within the 1e-12 that distributed runs keep.
+PARDISO's factorisations, whatever the number of MKL threads. The cause of the 6.0e-11 difference
+between a 28k-DOF evaluation in this process and on Dask workers (docs/distributed.md): MKL
+PARDISO's parallel factorisation rounds differently with its thread count (the process: all cores;
+a worker: one thread). recalage factorises in PARDISO's conditional numerical reproducibility mode
+(iparm(34), ``linalg.PARDISO_CNR_THREADS``); with it off, the tests below fail (1.0e-15 and 1.7e-15
+relative between 1 and 2 threads on these matrices; 6e-12 to 3e-11 on the CRE fields of a 4.4k-DOF
+shell model). A solve of several right-hand sides at once may still round differently from one
+column at a time (MKL's kernels depend on the block: 1e-15 relative), within the 1e-12 that
+distributed runs keep.
 
 ARPACK's eigensolves, whatever eigensolves ran before in the process (its start vector is fixed).
 """

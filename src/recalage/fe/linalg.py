@@ -35,8 +35,9 @@ def _cnr_threads() -> int:
 #: PARDISO's iparm(34), the thread count of its conditional numerical reproducibility (CNR) mode:
 #: results then do not depend on how many threads MKL actually uses (this process, a one-thread
 #: Dask worker); they do depend on this value, which must be the same in every process of a run
-#: (environment variable RECALAGE_PARDISO_CNR_THREADS, read at import; 0: CNR off, results then vary
-#: in the 11th digit with the thread count). Measured on 2 cores only (docs/distributed.md).
+#: (environment variable RECALAGE_PARDISO_CNR_THREADS, read at import, inherited by local Dask
+#: workers; 0: CNR off, results then vary in the 11th digit with the thread count). Measured on 2
+#: cores only (docs/distributed.md).
 PARDISO_CNR_THREADS = _cnr_threads()
 
 SOLVERS = ("auto", "pardiso", "superlu", "dense")
