@@ -13,6 +13,7 @@ import dataclasses
 import difflib
 import logging
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .cre.settings import CRESettings
+from .cre.settings import NORMS, CRESettings
+from .settings_doc import field_kinds
 from .updating.loop import UpdateSettings
 from .cre.checks import check_parameters
 from .errors import InputError, ModelError
@@ -44,9 +46,7 @@ SCHEMA: dict[str, dict[str, Any]] = {
     "parameters": {"name": str, "substructure": str, "kind": str, "property": str, "pieces": list,
                    "value": (float, int), "lower": (float, int), "upper": (float, int), "exponent": (float, int),
                    "unit": str, "matrix": str},
-    "settings": {"r": (float, int), "gamma": (float, int), "norm": str, "norm_mass": str, "norm_scale": (float, int),
-                 "delta": (float, int), "xi_0": (float, int, str), "max_iterations": int, "min_progress": (float, int),
-                 "cumulative": bool, "prune": bool, "modes": list, "weights": list, "include": list, "exclude": list},
+    "settings": {},  # filled below from CRESettings and UpdateSettings
     "outputs": {"directory": str, "json": bool, "csv": bool, "vtk": bool, "bdf_patch": bool, "figures": bool},
     "compute": {"scheduler": str, "workers": int, "threads_per_worker": int, "memory_limit": str},
 }
@@ -80,74 +80,49 @@ def _check_applies(ctx, table: dict, where: str, source: str) -> None:
 
 log = logging.getLogger(__name__)
 
-_CRE = CRESettings()  # the library's defaults, so a study file and the API agree
-_UPD = UpdateSettings()
+#: [settings] keys of each settings class: the classes are the one home of names, defaults and checks
+CRE_KEYS = tuple(f.name for f in dataclasses.fields(CRESettings))
+UPDATE_KEYS = tuple(f.name for f in dataclasses.fields(UpdateSettings))
+SCHEMA["settings"] = {**field_kinds(CRESettings), **field_kinds(UpdateSettings), "modes": list, "weights": list}
 
 
 @dataclass(frozen=True)
 class StudySettings:
-    """CRE and updating settings of a study (plain values; defaults as the paper's).
+    """CRE and updating settings of a study, and its choice of modes.
+
+    The ``[settings]`` table holds the fields of :class:`~recalage.cre.CRESettings` and of
+    :class:`~recalage.updating.UpdateSettings` (names, defaults and checks are theirs), plus
+    ``modes`` and ``weights``. The fields of either class read through (``settings.r``).
 
     Attributes
     ----------
-    r, gamma : float
-        Confidence in the shapes and strain/kinetic split, both in (0, 1).
-    norm, norm_mass : str
-        Measurement norm G (``"kinetic"``, ``"stiffness"``, ``"identity"``) and sensor mass.
-    norm_scale : float
-    delta : float
-        Localisation threshold in (0, 1].
-    xi_0 : float or "auto"
-        Target global CRE [%], or "auto": stop at the noise floor.
-    max_iterations : int
-    min_progress : float
-    cumulative : bool
-        Correct again, in each iteration, the parameters of earlier iterations.
-    prune : bool
-        Put back corrections the data do not support (significance test).
+    cre : CRESettings
+    update : UpdateSettings
     modes : tuple of int or None
         1-based positions of the measured modes used (default all).
     weights : tuple of float or None
         Mode weights z_j (default equal).
-    include, exclude : tuple of str
-        Substructures always / never selected by the localisation.
     """
 
-    r: float = _CRE.r
-    gamma: float = _CRE.gamma
-    norm: str = _CRE.norm
-    norm_mass: str = _CRE.norm_mass
-    norm_scale: float = _CRE.norm_scale
-    delta: float = _UPD.delta
-    xi_0: float | str = _UPD.xi_0
-    max_iterations: int = _UPD.max_iterations
-    min_progress: float = _UPD.min_progress
-    cumulative: bool = _UPD.cumulative
-    prune: bool = _UPD.prune
+    cre: CRESettings = field(default_factory=CRESettings)
+    update: UpdateSettings = field(default_factory=UpdateSettings)
     modes: tuple | None = None
     weights: tuple | None = None
-    include: tuple = ()
-    exclude: tuple = ()
 
-    def __post_init__(self):
-        # one source of truth for the ranges: the library's settings validate themselves
-        self.cre_settings()
-        self.update_settings()
+    def __getattr__(self, name):
+        if name in CRE_KEYS:
+            return getattr(self.cre, name)
+        if name in UPDATE_KEYS:
+            return getattr(self.update, name)
+        raise AttributeError(f"'StudySettings' object has no attribute {name!r}")
 
-    def cre_settings(self):
-        """The :class:`recalage.cre.settings.CRESettings` of these values."""
-        from .cre.settings import CRESettings
+    def cre_settings(self) -> CRESettings:
+        """The :class:`recalage.cre.settings.CRESettings` of the study."""
+        return self.cre
 
-        return CRESettings(r=self.r, gamma=self.gamma, norm=self.norm, norm_mass=self.norm_mass,
-                           norm_scale=self.norm_scale)
-
-    def update_settings(self):
-        """The :class:`recalage.updating.loop.UpdateSettings` of these values."""
-        from .updating.loop import UpdateSettings
-
-        return UpdateSettings(delta=self.delta, xi_0=self.xi_0, max_iterations=self.max_iterations,
-                              min_progress=self.min_progress, include=tuple(self.include),
-                              exclude=tuple(self.exclude), cumulative=self.cumulative, prune=self.prune)
+    def update_settings(self) -> UpdateSettings:
+        """The :class:`recalage.updating.loop.UpdateSettings` of the study."""
+        return self.update
 
 
 @dataclass(frozen=True)
@@ -625,14 +600,13 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
 
 def _settings(ctx: _Ctx, s: dict, n_modes: int) -> StudySettings:
     _check_table(ctx, s, SCHEMA["settings"], "settings")
-    kw = {k: s[k] for k in ("r", "gamma", "norm", "norm_mass", "norm_scale", "delta", "xi_0", "max_iterations",
-                            "min_progress", "cumulative", "prune") if k in s}
-    if isinstance(kw.get("xi_0"), str) and kw["xi_0"] != "auto":
-        raise ctx.err(f"settings.xi_0 = {kw['xi_0']!r} must be a number or \"auto\"")
-    if "norm" in kw:
-        _choice(ctx, kw["norm"], ("kinetic", "stiffness", "identity"), "settings.norm")
-    if "norm_mass" in kw:
-        _choice(ctx, kw["norm_mass"], ("uniform", "tributary", "condensed"), "settings.norm_mass")
+    if "norm" in s:  # a user matrix G cannot come from a study file
+        _choice(ctx, s["norm"], tuple(n for n in NORMS if n != "user"), "settings.norm")
+    kinds = SCHEMA["settings"]
+    for k in ("include", "exclude", "parameters"):
+        if k in s and not all(isinstance(x, str) for x in s[k]):
+            raise ctx.err(f"settings.{k} must be an array of {'parameter' if k == 'parameters' else 'substructure'} "
+                          "names")
     modes = s.get("modes")
     if modes is not None:
         if not modes or not all(isinstance(k, int) and not isinstance(k, bool) for k in modes):
@@ -648,21 +622,22 @@ def _settings(ctx: _Ctx, s: dict, n_modes: int) -> StudySettings:
         if len(weights) != n or not all(_is_number(w) and w >= 0 for w in weights) or \
                 not 0 < sum(weights) < float("inf"):
             raise ctx.err(f"settings.weights must be {n} non-negative numbers, not all zero")
-    for k in ("include", "exclude"):
-        if k in s and not all(isinstance(x, str) for x in s[k]):
-            raise ctx.err(f"settings.{k} must be an array of substructure names")
-    try:
-        return StudySettings(**{k: (float(v) if k not in ("norm", "norm_mass", "max_iterations") and v != "auto" else v)
-                                for k, v in kw.items()},
-                             modes=None if modes is None else tuple(modes),
-                             weights=None if weights is None else tuple(float(w) for w in weights),
-                             include=tuple(s.get("include", ())), exclude=tuple(s.get("exclude", ())))
-    except InputError as exc:  # "setting 'r' must be in [...]": the key is settings.r
-        import re
 
+    def value(k):
+        v = s[k]
+        if kinds[k] is list:
+            return tuple(v)
+        return float(v) if isinstance(v, int) and float in (kinds[k] if isinstance(kinds[k], tuple) else ()) else v
+
+    try:
+        cre = CRESettings(**{k: value(k) for k in CRE_KEYS if k in s})
+        update = UpdateSettings(**{k: value(k) for k in UPDATE_KEYS if k in s})
+    except InputError as exc:  # "setting 'r' must be in [...]": the key is settings.r
         msg = re.sub(r"^setting '(\w+)' must", lambda g: f"settings.{g[1]} = {s.get(g[1])!r} must", str(exc))
         msg = re.sub(r", got [^ ]+( \(|$)", r"\1", msg, count=1)  # the value is named already
         raise ctx.err(msg) from None
+    return StudySettings(cre, update, modes=None if modes is None else tuple(modes),
+                         weights=None if weights is None else tuple(float(w) for w in weights))
 
 
 def check_keys(doc: dict, source: str | os.PathLike = "study.toml") -> None:
@@ -741,8 +716,17 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
         if k not in model.substructures:
             near = difflib.get_close_matches(k, list(model.substructures), n=3)
             raise ctx.err(f"settings include/exclude: unknown substructure '{k}'" + (f"; did you mean {near}?" if near else ""))
+    if settings.parameters is not None:
+        try:
+            model.parameter_index(list(settings.parameters))
+        except InputError as exc:
+            raise ctx.err(f"settings.parameters: {exc}") from None
     outputs = dict(doc.get("outputs", {}))
     out_dir = outputs.pop("directory", "results")
+    for k, what in (("json", "result.json"), ("csv", "the CSV tables")):
+        if outputs.get(k, True) is False:  # always written: a switch that did nothing is an error
+            raise ctx.err(f"outputs.{k} = false is not supported: {what} are always written "
+                          f"(remove the key, or set it to true)")
     out = Path(os.path.expanduser(out_dir))
     out = out if out.is_absolute() else ctx.dir / out
     name = doc.get("study", {}).get("name", p.stem)
@@ -807,10 +791,7 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
             np.savez(f, frequencies_hz=data.frequencies_hz, shapes=data.shapes, sensor_labels=s.labels,
                      sensor_nodes=s.nodes, sensor_directions=s.directions, sensor_rotational=s.rotational)
     write_uff(d / "test.uff", data, model=ex.model)
-    up = ex.update
-    settings = StudySettings() if up is None else StudySettings(delta=up.delta, xi_0=up.xi_0,
-                                                                max_iterations=up.max_iterations,
-                                                                min_progress=up.min_progress)
+    settings = StudySettings(update=ex.update or UpdateSettings())
     lines = [
         f"# recalage study: example '{name}' ({ex.description})",
         "# Edit the sources to use your own model and test; see docs/study-file.md.",

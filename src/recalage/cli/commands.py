@@ -120,26 +120,48 @@ def _drop_arg(p: argparse.ArgumentParser) -> None:
                         "(default: an error; the study key sensors.drop_unobservable)")
 
 
+def _cre_options() -> dict:
+    """CRE settings on the command line: name -> argparse type, or the choices of a string setting."""
+    from ..cre.settings import NORM_MASSES, NORMS
+    from ..fe.linalg import SOLVERS
+
+    return {"r": finite_float, "gamma": finite_float, "norm": tuple(n for n in NORMS if n != "user"),
+            "norm_mass": NORM_MASSES, "norm_scale": finite_float, "solver": SOLVERS}
+
+
+def _update_options() -> dict:
+    """Updating settings on the command line (as :func:`_cre_options`)."""
+    return {"delta": finite_float, "xi_0": _xi_0_arg, "max_iterations": _int_at_least(0, 1000)}
+
+
+def _setting_args(group, cls, options: dict) -> None:
+    """One option a setting; its help and default are the settings class's (recalage.settings_doc)."""
+    from ..settings_doc import setting_help
+
+    for name, kind in options.items():
+        typ, choices = (None, kind) if isinstance(kind, tuple) else (kind, None)
+        group.add_argument("--" + name.replace("_", "-"), dest=name, type=typ, choices=choices,
+                           help=setting_help(cls, name).replace("%", "%%"))
+
+
+def _with_args(args, cls, options: dict, base=None):
+    """``base`` (default: the class's defaults) with the settings given on the command line."""
+    import dataclasses
+
+    kw = {k: getattr(args, k) for k in options if getattr(args, k, None) is not None}
+    return dataclasses.replace(base or cls(), **kw)
+
+
 def _cre_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("CRE settings (override the study file)")
-    g.add_argument("--r", type=finite_float, help="confidence in the measured shapes, 0 < r < 1 (default 0.5)")
-    g.add_argument("--gamma", type=finite_float, help="strain/kinetic split, 0 < gamma < 1 (default 0.5)")
-    g.add_argument("--norm", choices=["kinetic", "stiffness", "identity"], help="measurement norm G")
-    g.add_argument("--norm-mass", choices=["uniform", "tributary", "condensed"], help="sensor mass of the kinetic norm")
-    g.add_argument("--norm-scale", type=finite_float, help="factor on G")
-    g.add_argument("--solver", choices=["auto", "pardiso", "superlu", "dense"], help="sparse factorisation")
+    from ..cre.settings import CRESettings
+
+    _setting_args(p.add_argument_group("CRE settings (override the study file)"), CRESettings, _cre_options())
 
 
 def _cre_settings(args, base=None):
-    import dataclasses
-
     from ..cre.settings import CRESettings
 
-    s = base or CRESettings()
-    kw = {k: getattr(args, a) for k, a in (("r", "r"), ("gamma", "gamma"), ("norm", "norm"), ("norm_mass", "norm_mass"),
-                                           ("norm_scale", "norm_scale"), ("solver", "solver"))
-          if getattr(args, a, None) is not None}
-    return dataclasses.replace(s, **kw)
+    return _with_args(args, CRESettings, _cre_options(), base)
 
 
 def _print(text: str) -> None:
@@ -314,13 +336,9 @@ def _sensor_report(args, src, rep, cre, logged) -> None:
 
 # --------------------------------------------------------------------------- run / demo
 def _update_settings(args, base=None):
-    import dataclasses
-
     from ..updating.loop import UpdateSettings
 
-    s = base or UpdateSettings()
-    kw = {k: getattr(args, k) for k in ("delta", "xi_0", "max_iterations") if getattr(args, k, None) is not None}
-    return dataclasses.replace(s, **kw)
+    return _with_args(args, UpdateSettings, _update_options(), base)
 
 
 def _xi_0_arg(text: str):
@@ -337,11 +355,10 @@ def _xi_0_arg(text: str):
 
 
 def _update_args(p) -> None:
-    g = p.add_argument_group("updating")
-    g.add_argument("--delta", type=finite_float, help="localisation threshold (default 0.8; demo sylda 0.15)")
-    g.add_argument("--xi-0", dest="xi_0", type=_xi_0_arg,
-                   help="target xi_T [%%], or 'auto': stop at the noise floor (default auto; demo sylda 0.5)")
-    g.add_argument("--max-iterations", type=_int_at_least(0, 1000), help="maximum number of iterations (default 5; demo sylda 8)")
+    from ..updating.loop import UpdateSettings
+
+    _setting_args(p.add_argument_group("updating (override the study file; demo sylda has its own, docs/sylda.md)"),
+                  UpdateSettings, _update_options())
 
 
 def _run_source(src, args, out, command: str = "run") -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import InputError, check_number
+from ..fe.linalg import SOLVERS
 
 #: Accepted ranges (docs/study-file.md, "Accepted ranges"). Outside them one term of the functional
 #: falls below double-precision round-off of the other (the data weight c = r/(1-r) times the norm
@@ -30,10 +31,10 @@ class CRESettings:
     gamma : float
         Split between the strain and kinetic parts of the CRE, 0 < gamma < 1.
     norm : {"kinetic", "stiffness", "identity", "user"}
-        Measurement norm G: kinetic energy ``w_j^2 M_s``; condensed stiffness
+        Measurement norm G. Kinetic energy ``w_j^2 M_s``; condensed stiffness
         ``(Pi K^-1 Pi^T)^-1``; identity (times ``norm_scale``); or a user matrix.
     norm_mass : {"uniform", "tributary", "condensed"}
-        Sensor mass M_s of the kinetic norm: the structure's mass in each measured direction shared
+        Sensor mass M_s of the kinetic norm. The structure's mass in each measured direction shared
         equally among the sensors of that direction; the lumped mass of the nodes nearest each
         sensor; or the mass statically condensed on the sensors (Guyan).
     norm_scale : float
@@ -41,9 +42,10 @@ class CRESettings:
         r = 0.5 it won detection, localisation and identification on the beam at 0.5, 1 and 3 %
         noise (docs/measurement-norm.md).
     form : {"saddle", "schur"}
-        Symmetric 2n saddle-point system (default) or the n x n Schur complement on U.
-    solver : str
-        Factorisation: "auto", "pardiso", "superlu", "dense".
+        Linear system of each mode: the symmetric 2n saddle-point system or the n x n Schur
+        complement on U.
+    solver : {"auto", "pardiso", "superlu", "dense"}
+        Factorisation ("auto": dense or SuperLU on small systems, PARDISO on large ones when installed).
     r_force : float
         Confidence in the measured force amplitudes of FRF data, 0 < r_force < 1 (forced
         vibration only; c_F = r_force / (1 - r_force) weighs the force term).
@@ -51,7 +53,7 @@ class CRESettings:
         a_C, the weight of the dissipation (Drucker) part of the CRE of a damped model (default
         gamma: a dissipation law is trusted like the elastic one).
     noise_level : float, optional
-        Noise-aware weight: the expected standard deviation of the shape noise as a fraction of
+        Noise-aware weight, the expected standard deviation of the shape noise as a fraction of
         each mode's largest sensor amplitude. G is then multiplied by (0.01 / noise_level)^2, so
         the data weight follows 1/sigma^2 and equals the plain kinetic norm at 1 % noise
         (docs/measurement-norm.md).
@@ -86,6 +88,8 @@ class CRESettings:
                          why="a fraction of each mode's largest amplitude")
         if self.form not in FORMS:
             raise InputError(f"setting 'form' must be one of {FORMS}, got {self.form!r}")
+        if self.solver not in SOLVERS:
+            raise InputError(f"setting 'solver' must be one of {SOLVERS}, got {self.solver!r}")
 
     @property
     def scale(self) -> float:

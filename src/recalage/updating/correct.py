@@ -76,7 +76,10 @@ class Correction:
         return self.final / self.initial
 
 
+#: minimisers of a correction (UpdateSettings.method)
 METHODS = ("gauss-newton", "L-BFGS-B", "BFGS")
+#: the defaults of a correction, here and in UpdateSettings (method, ftol, gtol)
+METHOD, FTOL, GTOL = "gauss-newton", 1e-9, 1e-5
 
 
 def gauss_newton_terms(problem: CREProblem, values, free):
@@ -107,12 +110,13 @@ def _compressed(F: float, g: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.
     return np.append(rc, last), Jc
 
 
-def correct(problem: CREProblem, names, values=None, *, method: str = "gauss-newton", max_iterations: int = 200,
-            gtol: float = 1e-9, ftol: float = 1e-14, xtol: float = 1e-6, progress=None) -> Correction:
+def correct(problem: CREProblem, names, values=None, *, method: str = METHOD, max_iterations: int = 200,
+            gtol: float = GTOL, ftol: float = FTOL, xtol: float = 1e-6, progress=None) -> Correction:
     """Minimise J(k) over the parameters ``names`` with the analytic gradient.
 
     Positive parameters are optimised as x = log(k / k_start) (order one, positivity kept);
-    others as x = (k - k_start) / scale. Bounds come from the parameter definitions.
+    others as x = (k - k_start) / scale. Bounds come from the model (:meth:`Model.bounds`).
+    The defaults (method, ``ftol``, ``gtol``) are :class:`~recalage.updating.UpdateSettings`'.
 
     Parameters
     ----------
@@ -136,14 +140,15 @@ def correct(problem: CREProblem, names, values=None, *, method: str = "gauss-new
     progress : callable, optional
         ``progress(n_evaluations, J, best_xi_T)`` after each cost evaluation.
     """
+    if method not in METHODS:   # before any evaluation
+        raise InputError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     model = problem.model
     idx = model.parameter_index(list(names))
     if idx.size == 0:
         raise InputError("no parameter selected for correction")
-    v0 = model._values(values).copy()
+    v0 = model.parse(values).copy()
     k0 = v0[idx]
-    lo = np.array([model.parameters[i].lower for i in idx])
-    hi = np.array([model.parameters[i].upper for i in idx])
+    lo, hi = (b[idx] for b in model.bounds())
     logscale = (lo > 0) & (k0 > 0)
     lin_scale = np.where(np.abs(k0) > 0, np.abs(k0), 1.0)
 
@@ -173,8 +178,6 @@ def correct(problem: CREProblem, names, values=None, *, method: str = "gauss-new
         blo = np.where(logscale, np.log(np.where(logscale, lo / k0, 1.0)), (lo - k0) / lin_scale)
         bhi = np.where(logscale, np.log(np.where(logscale, hi / k0, 1.0)), (hi - k0) / lin_scale)
     x0 = np.zeros(idx.size)
-    if method not in METHODS:
-        raise InputError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     if method == "gauss-newton" and hasattr(problem, "n_cases"):
         # the residual form and its Jacobian exist for modes only: an FRF problem is corrected by
         # L-BFGS-B on its exact gradient

@@ -11,11 +11,11 @@ import numpy as np
 
 from ..cre.problem import CREProblem, CREResult
 from ..errors import InputError, check_number
-from .correct import Correction, correct
+from .correct import FTOL, GTOL, METHOD, METHODS, Correction, correct
 from .localise import Localisation, correctable_parts, localise
 from .sensors import SensorReport, check_sensors
 from .stopping import final_statistics, stop_target
-from .support import Support, correction_support
+from .support import CURVATURES, Support, correction_support
 
 log = logging.getLogger(__name__)
 
@@ -29,10 +29,11 @@ class UpdateSettings:
     delta : float
         Localisation threshold (eq. 17).
     xi_0 : float or "auto"
-        Target global CRE [%]: stop when xi_T <= xi_0. ``"auto"`` (default): stop at the noise
-        floor, when xi_T is within its 90 % band (:func:`recalage.cre.noise.noise_floor`, from the
+        Target global CRE [%] (stop when xi_T <= xi_0), or "auto": stop at the noise floor.
+        ``"auto"`` (default) stops when xi_T is within its 90 % band (:func:`recalage.cre.noise.noise_floor`, from the
         noise level given to :func:`update`, carried by the data or estimated from them).
     max_iterations : int
+        Largest number of localisation-correction iterations.
     min_progress : float
         Stop when an iteration lowers xi_T by less than this fraction.
     include, exclude : tuple of str
@@ -42,27 +43,28 @@ class UpdateSettings:
     recheck_sensors : bool
         Re-run the sensor check after each correction.
     final_sensor_check : bool
-        When the loop has converged, check the channels again against the updated model (with
-        ``update(check=True)``); the gain, sign or swap faults it finds are corrected (an outlier
+        Check the channels again against the updated model once the loop has converged. With
+        ``update(check=True)``, the gain, sign or swap faults it finds are corrected (an outlier
         none of them explains is left: it may be a local model error) and the loop goes on from
         there (a fault of a few percent hides behind the initial model's own error). Not
         after "no progress" or "max iterations": the model's remaining error would be taken for
         faulty channels near it.
-    method : str
-        "gauss-newton" (default: bounded trust-region Gauss-Newton on the residual form of J with
-        its exact Jacobian), "L-BFGS-B" (bounded, on J and its gradient) or "BFGS"
-        (:func:`recalage.updating.correct.correct`). Gauss-Newton reaches the optimum of a tightly
-        converged L-BFGS-B (ftol 1e-15) to 4e-6 on a SYLDA 3k correction of 12 parameters in 11
-        evaluations, where L-BFGS-B with this loop's ftol/gtol stops 5e-4 from it after 50; on the
-        whole SYLDA 3k update 139 evaluations instead of 547, 0.59x the CPU time (docs/reduction.md).
-        FRF data are corrected by L-BFGS-B (no residual form for forced vibration yet).
+    method : {"gauss-newton", "L-BFGS-B", "BFGS"}
+        Minimiser of each correction (:func:`recalage.updating.correct.correct`). "gauss-newton"
+        (default): bounded trust-region Gauss-Newton on the residual form of J with its exact
+        Jacobian; "L-BFGS-B": bounded, on J and its gradient; "BFGS": unbounded. Gauss-Newton
+        reaches the optimum of a tightly converged L-BFGS-B (ftol 1e-15) to 4e-6 on a SYLDA 3k
+        correction of 12 parameters in 11 evaluations, where L-BFGS-B with this loop's ftol/gtol
+        stops 5e-4 from it after 50; on the whole SYLDA 3k update 139 evaluations instead of 547,
+        0.59x the CPU time (docs/reduction.md). FRF data are corrected by L-BFGS-B (no residual
+        form for forced vibration yet).
     cumulative : bool
-        Correct, in each iteration, the parameters selected in this and all earlier iterations
-        (default False: only this iteration's, as in the paper). Letting earlier corrections
+        Correct, in each iteration, the parameters selected in this and all earlier iterations.
+        False: only this iteration's, as in the paper. Letting earlier corrections
         readjust undoes the compensation a parameter took on before the true source was selected.
     prune : bool
-        When the loop stops, test the corrected parameters
-        (:func:`recalage.updating.support.correction_support`): put back to their initial values
+        Put back, when the loop stops, the corrections the data do not support. The test
+        (:func:`recalage.updating.support.correction_support`) puts back to their initial values
         the largest set whose return would raise J by less than ``prune_threshold`` times J, the
         others re-adjusted (backward elimination on the quadratic model of J), and correct the
         others again, as one more iteration (no localisation), kept unless xi_T rises above
@@ -70,20 +72,23 @@ class UpdateSettings:
     prune_threshold : float
         Fraction of J the corrections put back may be worth together (0.01: about 0.5 % of xi_T).
     widen_factor : float
-        When a correction gains less than ``min_progress`` or puts a parameter at a bound, the
-        localisation threshold is multiplied by this (at least one more substructure each time)
-        and the correction tried again on the wider selection, cumulatively.
+        Factor on the localisation threshold when a correction stalls or hits a bound. When a
+        correction gains less than ``min_progress`` or puts a parameter at a bound, delta is
+        multiplied by this (at least one more substructure each time) and the correction tried
+        again on the wider selection, cumulatively.
     max_widen : int
         Most widenings per iteration (each one more correction).
-    prune_curvature : str
-        Hessian of the significance step: "finite-differences" (default: of the exact gradient,
-        2 n evaluations) or "gauss-newton" (one evaluation; it neglects the second-order residual
+    prune_curvature : {"finite-differences", "gauss-newton"}
+        Hessian of the significance step. "finite-differences": of the exact gradient,
+        2 n evaluations; "gauss-newton" (one evaluation; it neglects the second-order residual
         terms and on SYLDA put back the planted ACU beam, which the finite-difference Hessian keeps).
-    ftol, gtol : float
-        Stopping tolerances of each correction: relative decrease of J (L-BFGS-B's ``ftol``) and
-        largest gradient component of J / J_start in the log-parameters. The defaults stop when
-        J changes by less than 1e-9 of itself: on the beam the corrected values agree to six
-        digits with 1e-14 / 1e-9, in half the evaluations.
+    ftol : float
+        Stopping tolerance of each correction on the relative decrease of J (L-BFGS-B's
+        ``ftol``). The defaults stop when J changes by less than 1e-9 of itself: on the beam the
+        corrected values agree to six digits with 1e-14 / 1e-9, in half the evaluations.
+    gtol : float
+        Stopping tolerance of each correction on the largest gradient component of J / J_start
+        in the log-parameters.
     """
 
     delta: float = 0.8
@@ -95,15 +100,15 @@ class UpdateSettings:
     parameters: tuple | None = None
     recheck_sensors: bool = False
     final_sensor_check: bool = True
-    method: str = "gauss-newton"
+    method: str = METHOD
     cumulative: bool = True
     prune: bool = True
     prune_threshold: float = 0.01
     widen_factor: float = 0.25
     max_widen: int = 4
     prune_curvature: str = "finite-differences"
-    ftol: float = 1e-9
-    gtol: float = 1e-5
+    ftol: float = FTOL
+    gtol: float = GTOL
 
     def __post_init__(self):
         if not 0 < self.widen_factor < 1:
@@ -111,8 +116,6 @@ class UpdateSettings:
         if self.max_widen < 0:
             raise InputError(f"setting 'max_widen' must be >= 0, got {self.max_widen}")
         check_update_settings(self)
-        from .correct import METHODS
-        from .support import CURVATURES
 
         if self.method not in METHODS:
             raise InputError(f"setting 'method' must be one of {', '.join(METHODS)}, got {self.method!r}")
