@@ -515,3 +515,31 @@ def sylda_example(dof: int = DEFAULT_DOF, *, noise: float = 0.01, seed: int = SE
                         {"defective_sensors": list(info["faults"]), "parameters": planted,
                          "sensor_faults": info["faults"], "rotated_pairs": info["rotated_pairs"]},
                         mesh, np.array(info["frequencies_20"]))
+
+
+def _registered_example():
+    """``example:sylda``: the default-size example (about 28,000 DOF) with its planted truth.
+
+    Its updating settings are the library's defaults with only the stiffness parameters free, as
+    in the paper's Table 4 (the masses are known): a property of the problem. ``recalage demo
+    sylda`` runs the same example on a reduced basis with its own settings (docs/sylda.md).
+    """
+    from ..updating.loop import UpdateSettings
+    from .registry import Example
+
+    ex = sylda_example()
+    stiff = tuple(n for n in ex.model.parameter_names if not n.startswith("M_"))
+    return Example("sylda", f"SYLDA5-like dual launch structure ({ex.model.n_dof} DOF, "
+                   f"{len(ex.model.parameters)} parameters, {ex.data.sensors.n} channels, {ex.data.n_modes} modes)",
+                   ex.model, ex.data, dict(zip(ex.truth.parameter_names, ex.truth.values.tolist())),
+                   {k: v for k, v in ex.planted.items() if k in ("defective_sensors", "parameters", "sensor_faults")},
+                   UpdateSettings(parameters=stiff))
+
+
+def _register() -> None:
+    from .registry import register
+
+    register("sylda", _registered_example)
+
+
+_register()
