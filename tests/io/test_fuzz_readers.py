@@ -1,4 +1,9 @@
-"""Mutated real fixtures: the readers raise the project's InputError or succeed, nothing else."""
+"""Mutated real fixtures: the readers raise the project's InputError, or succeed with a valid result.
+
+A mutation the reader accepts must still give a usable result (finite, symmetric matrices of the
+right size; finite frequencies and mode values of one row per node; sensors that observe the
+model): a reader that returned silently wrong output would fail here.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -42,11 +48,48 @@ def mutate(text: str, edits) -> str:
     return text
 
 
-def _check(reader, path: Path) -> None:
+def _symmetric_finite(a, n: int) -> None:
+    assert a.shape == (n, n)
+    assert np.all(np.isfinite(a.data))
+    asym = abs(a - a.T).max() if a.nnz else 0.0
+    assert asym <= 1e-9 * (abs(a).max() if a.nnz else 1.0)
+
+
+def _valid_model(model) -> None:
+    n = model.n_dof
+    assert n > 0 and model.dofmap.T.shape[1] == n
+    _symmetric_finite(model.stiffness(), n)
+    _symmetric_finite(model.mass(), n)
+    assert np.all(np.isfinite(model.values))
+
+
+def _valid_bdf(r) -> None:
+    _valid_model(r.model)
+
+
+def _valid_uff(u) -> None:
+    for m in u.modes:
+        assert np.isfinite(m.frequency_hz) and m.frequency_hz >= 0
+        assert m.values.ndim == 2 and m.values.shape[0] == m.node_ids.shape[0] and m.values.shape[1] in (3, 6)
+        assert np.all(np.isfinite(m.values))
+    if u.nodes is not None:
+        assert np.all(np.isfinite(u.nodes.xyz)) and u.nodes.xyz.shape == (u.nodes.ids.shape[0], 3)
+
+
+def _valid_study(st) -> None:
+    _valid_model(st.model)
+    d = st.data
+    assert np.all(np.isfinite(d.frequencies_hz)) and np.all(d.frequencies_hz > 0)
+    assert d.shapes.shape == (d.sensors.n, d.n_modes) and np.all(np.isfinite(d.shapes))
+    assert d.sensors.observation(st.model.dofmap).shape == (d.sensors.n, st.model.n_dof)
+
+
+def _check(reader, path: Path, valid) -> None:
     try:
-        reader(path)
+        out = reader(path)
     except InputError:
-        pass
+        return
+    valid(out)
 
 
 DECK_TEXT = (DATA / "nastran" / "beam_modes" / "beam_modes.dat").read_text().replace(
@@ -69,7 +112,7 @@ def test_mutated_nastran_deck_raises_only_input_errors(text, edits):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "deck.dat"
         p.write_text(mutate(text, edits))
-        _check(read_bdf, p)
+        _check(read_bdf, p, _valid_bdf)
 
 
 def test_mixed_fuzz_deck_is_valid():
@@ -91,7 +134,7 @@ def test_mutated_uff_files_raise_only_input_errors(which, edits):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "test.uff"
         p.write_text(mutate(UFF_TEXTS[which], edits))
-        _check(read_uff, p)
+        _check(read_uff, p, _valid_uff)
 
 
 @pytest.fixture(scope="module")
@@ -109,4 +152,4 @@ def test_mutated_study_files_raise_only_input_errors(exported, edits):
         shutil.copy(exported / "test.npz", d)
         p = Path(d) / "study.toml"
         p.write_text(mutate(text, edits))
-        _check(load_study, p)
+        _check(load_study, p, _valid_study)

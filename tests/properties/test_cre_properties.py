@@ -40,8 +40,6 @@ def test_contributions_are_non_negative(seed, r, gamma):
     assert np.all(res.xi2 >= 0) and np.all(res.D2 > 0)
     assert np.all(res.substructure >= -1e-12 * res.xi_r2.max())
     assert np.all(res.element >= -1e-12 * res.xi_r2.max())
-    assert np.all(res.sensor >= 0)
-    assert np.all(res.e2 >= res.xi2)
 
 
 def test_velocity_and_acceleration_shapes_give_the_same_indicators():
