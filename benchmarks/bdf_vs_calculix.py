@@ -79,7 +79,7 @@ def recalage_frequencies(path, n: int, mass: str | None = None, spc_id: int | No
     from recalage.fe import modes
     from recalage.io.bdf import read_bdf
 
-    r = read_bdf(path, mass=mass, spc_id=spc_id, parameters="none")
+    r = read_bdf(path, mass=mass, spc_id=spc_id, parameters=())
     m = r.model
     return modes(m.stiffness(), m.mass(), min(n, m.n_dof - 1)).frequencies_hz, r
 

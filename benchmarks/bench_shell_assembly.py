@@ -72,7 +72,7 @@ def main(n: int = 70, repeat: int = 3) -> None:
                 b = ModelBuilder()
                 b.add_nodes(mesh.node_ids, mesh.coords)
                 b.add_block(blk)
-                return b.build("none")
+                return b.build(())
 
             t_b, c_b, _ = _time(build, repeat)
             sizes = [a.shape for a in list(blk.k.values()) + list(blk.m.values())]

@@ -121,7 +121,7 @@ def recalage_frequencies(case: Case) -> np.ndarray:
     b.add_block(sm.mesh_block(mesh, sec, "shell", split="groups", **case.element))
     for sel, comps in case.supports:
         b.fix(ids[sel(s, t)], comps)
-    m = b.build("none")
+    m = b.build(())
     return modes(m.stiffness(), m.mass(), case.n_modes).frequencies_hz
 
 
@@ -220,7 +220,7 @@ def _study_case(name: str, n: int, **kw) -> np.ndarray:
         b.fix(mesh.node_ids, (2, 3, 4))
     else:
         b.fix(mesh.node_ids, (0, 1, 5))
-    m = b.build("none")
+    m = b.build(())
     f = modes(m.stiffness(), m.mass(), len(ref) + skip, dense=False).frequencies_hz[skip:]
     return 100 * (f / ref - 1)
 

@@ -159,7 +159,7 @@ def square_cantilever():
     b.add_block(frame3d(np.arange(n), conn, b.coordinates(conn), [0.0, 0.0, 1.0], E=210e9, G=80e9, A=1e-4,
                         Iy=1e-9, Iz=1e-9, J=1.6e-9, rho=7850.0, group="bar"))
     b.fix(0)
-    model = b.build("none")
+    model = b.build(())
     r = modes(model.stiffness(), model.mass(), 4)
     nodes = np.repeat([4, 8, 12], 3)
     dirs = np.tile(np.eye(3), (3, 1))

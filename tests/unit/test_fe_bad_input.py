@@ -76,7 +76,7 @@ def mechanism():
     k = np.zeros((1, 6))
     k[0, 1] = 1e3
     b.add_block(node_springs([1], [[10, 11]], k, "loose"))
-    return b.build("none")
+    return b.build(())
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -89,6 +89,6 @@ def test_mechanism_gives_a_model_error(dense, solver):
 
 
 def test_too_many_modes_is_a_model_error():
-    model = three_element_beam().build("none")
+    model = three_element_beam().build(())
     with pytest.raises(ModelError, match="requested"):
         modes(model.stiffness(), model.mass(), model.n_dof + 1)

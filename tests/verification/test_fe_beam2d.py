@@ -34,7 +34,7 @@ def beam_frequencies(case: str, n_elem: int, n_modes: int, *, lumped: bool = Fal
         b.fix(0, (1, 5))
     elif case == "simply-supported":
         b.fix([0, n_elem], (1,))
-    model = b.build("none")
+    model = b.build(())
     return modes(model.stiffness(), model.mass(), n_modes).frequencies_hz
 
 

@@ -25,7 +25,7 @@ def plane_frame(n: int = 30):
     b.add_block(frame3d(np.arange(len(conn)), conn, b.coordinates(conn), [0.3, 0.9, 0.1], E=70e9, G=26e9,
                         A=4e-4, Iy=3e-8, Iz=7e-8, J=6e-8, rho=2700.0, group="frame"))
     b.fix(0)
-    return b.build("none")
+    return b.build(())
 
 
 def free_free_beam(n: int = 320):
@@ -34,7 +34,7 @@ def free_free_beam(n: int = 320):
     b.add_nodes(np.arange(n + 1), np.column_stack([x, 0 * x, 0 * x]))
     conn = np.column_stack([np.arange(n), np.arange(1, n + 1)])
     b.add_block(beam2d(np.arange(n), conn, b.coordinates(conn), 70e9, 1e-8, 1e-4, 2700.0, "beam"))
-    return b.build("none")
+    return b.build(())
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

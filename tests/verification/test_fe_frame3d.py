@@ -38,7 +38,7 @@ def oblique_cantilever(n_elem: int, *, lumped: bool = False):
     b.add_block(frame3d(np.arange(n_elem), conn, b.coordinates(conn), V, E=E, G=G, A=A, Iy=IY, Iz=IZ, J=J,
                         rho=RHO, group="bar", lumped=lumped))
     b.fix(0)
-    return b.build("none")
+    return b.build(())
 
 
 def classify(model, n_modes):
@@ -124,7 +124,7 @@ def fv5_frequencies(n_elem: int, *, timoshenko: bool = True, kappa: float = 0.85
                         shear_factor_z=kappa, rotary_inertia=rotary_inertia))
     b.fix(0, (0, 1, 2, 3))
     b.fix(n_elem, (1, 2))
-    m = b.build("none")
+    m = b.build(())
     return modes(m.stiffness(), m.mass(), n_modes).frequencies_hz
 
 

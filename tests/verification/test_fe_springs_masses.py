@@ -25,7 +25,7 @@ def chain_frequencies(n: int, k: float, m: float, *, first_to_ground: bool) -> n
         b.fix(0)
     b.add_block(point_masses(np.arange(n), np.arange(1, n + 1), np.full(n, m), "masses"))
     b.fix(np.arange(1, n + 1), (1, 2))  # the chain moves along x only
-    model = b.build("none")
+    model = b.build(())
     assert model.n_dof == n
     return modes(model.stiffness(), model.mass(), n).frequencies_hz
 
@@ -53,7 +53,7 @@ def test_point_mass_with_offset_and_rotary_inertia_on_ground_springs():
     b.add_nodes([1], [[0.2, 0.1, -0.4]])
     b.add_block(ground_springs([1], [1], kk[None, :], "springs"))
     b.add_block(point_masses([1], [1], [m], "mass", inertia=inertia[None], offset=[[0.0, e, 0.0]]))
-    model = b.build("none")
+    model = b.build(())
     f = modes(model.stiffness(), model.mass(), 6, dense=True).frequencies_hz
 
     def pair(kt, kr, ii):
@@ -96,7 +96,7 @@ def column_with_arm(rigid: bool, *, offset_mass: bool = False, offset=None) -> n
             b.add_block(frame3d([100], [[n, 100]], b.coordinates([[n, 100]]), [0.0, 0.0, 1.0], E=210e15, G=80e15,
                                 rho=1e-6, group="arm", **SEC))
     b.fix(0)
-    model = b.build("none")
+    model = b.build(())
     return modes(model.stiffness(), model.mass(), 8).frequencies_hz
 
 

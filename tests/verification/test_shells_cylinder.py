@@ -25,7 +25,7 @@ def cylinder_modes(n_axial, n_circ, **kw):
     b.add_block(sm.mesh_block(mesh, SEC, "cylinder", split="groups", **kw))
     ends = np.concatenate([mesh.nodes_where(i=0), mesh.nodes_where(i=-1)])
     b.fix(ends, (0, 1))  # radial and tangential displacements zero; axial free (one rigid mode)
-    model = b.build("none")
+    model = b.build(())
     md = modes(model.stiffness(), model.mass(), 2 * len(FLUGGE) + 1)
     f = md.frequencies_hz
     assert f[0] < 1.0 and f[1] > 100.0  # the axial rigid-body translation

@@ -24,7 +24,7 @@ def _ss_plate(mesh, section, n_modes, *, hard=True, **kw):
     b.fix(x_edges, (2, 3) if hard else (2,))
     b.fix(y_edges, (2, 4) if hard else (2,))
     b.fix(mesh.node_ids, (0, 1, 5))
-    m = b.build("none")
+    m = b.build(())
     return modes(m.stiffness(), m.mass(), n_modes)
 
 
@@ -57,7 +57,7 @@ def _cantilever(mesh_coords_fn, section, material_axis, n=12):
     b.add_nodes(mesh.node_ids, mesh.coords)
     b.add_block(sm.mesh_block(mesh, section, "plate", split="groups", material_axis=material_axis))
     b.fix(mesh.nodes_where(i=0))
-    m = b.build("none")
+    m = b.build(())
     return modes(m.stiffness(), m.mass(), 8, dense=False).frequencies_hz
 
 

@@ -19,7 +19,7 @@ def fv32(n1, n2, **kw):
     b.add_block(sm.mesh_block(mesh, SEC, "membrane", split="groups", **kw))
     b.fix(mesh.nodes_where(i=0))  # root clamped
     b.fix(mesh.node_ids, (2, 3, 4))  # plane stress: no out-of-plane motion
-    m = b.build("none")
+    m = b.build(())
     return modes(m.stiffness(), m.mass(), 6, dense=False).frequencies_hz  # sparse path: few BLAS threads
 
 

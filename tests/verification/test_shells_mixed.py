@@ -15,7 +15,7 @@ MASTER = 100000
 
 
 def _freqs(b, n):
-    m = b.build("none")
+    m = b.build(())
     return modes(m.stiffness(), m.mass(), n), m
 
 

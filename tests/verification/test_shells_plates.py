@@ -27,7 +27,7 @@ def frequencies(mesh, section, fixes, n_modes, dense=None, **kw):
     b.add_block(sm.mesh_block(mesh, section, "plate", split="groups", **kw))  # same K, fewer pieces
     for nodes, comps in fixes:
         b.fix(nodes, comps)
-    m = b.build("none")
+    m = b.build(())
     return modes(m.stiffness(), m.mass(), n_modes, dense=dense).frequencies_hz
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -144,14 +145,16 @@ class ModelBuilder:
         return self
 
     # ------------------------------------------------------------------ build
-    def build(self, parameters: list[ParameterSpec] | str = "factors", *, autospc: bool = True) -> Model:
+    def build(self, parameters: Sequence[ParameterSpec] | None = None, *, autospc: bool = True) -> Model:
         """Number the DOFs, apply constraints, group pieces by substructure, map parameters.
 
         Parameters
         ----------
-        parameters : list of ParameterSpec, or "factors" or "none"
-            "factors": a stiffness factor ``K_<sub>`` and a mass factor ``M_<sub>`` for every
-            substructure that has stiffness or mass.
+        parameters : sequence of ParameterSpec, optional
+            The model's parameters; an empty sequence for none. Default (None): a stiffness factor
+            ``K_<sub>`` and a mass factor ``M_<sub>`` for every substructure that has stiffness or
+            mass (:meth:`factor_specs`). The strings "factors" and "none" of earlier versions
+            mean the same as None and ().
         autospc : bool
             Remove free DOFs that carry neither stiffness nor mass (as Nastran's AUTOSPC).
         """
@@ -255,20 +258,23 @@ class ModelBuilder:
         params, terms = self._parameters(parameters, subs, k_pieces, m_pieces, props)
         return Model(dofmap, k_pieces, m_pieces, tuple(params), tuple(terms), subs, table, self.name)
 
+    @staticmethod
+    def factor_specs(subs, k_pieces, m_pieces) -> list[ParameterSpec]:
+        """A stiffness factor ``K_<sub>`` and a mass factor ``M_<sub>`` per substructure with pieces."""
+        specs = []
+        for i, s in enumerate(subs):
+            if any(p.substructure == i for p in k_pieces):
+                specs.append(ParameterSpec(f"K_{s}", s, "stiffness_factor"))
+            if any(p.substructure == i for p in m_pieces):
+                specs.append(ParameterSpec(f"M_{s}", s, "mass_factor"))
+        return specs
+
     def _parameters(self, parameters, subs, k_pieces, m_pieces, props):
-        if isinstance(parameters, str):
-            if parameters == "none":
-                return [], []
-            if parameters != "factors":
-                raise InputError(f"parameters must be a list of ParameterSpec, 'factors' or 'none', not {parameters!r}")
-            specs = []
-            for i, s in enumerate(subs):
-                if any(p.substructure == i for p in k_pieces):
-                    specs.append(ParameterSpec(f"K_{s}", s, "stiffness_factor"))
-                if any(p.substructure == i for p in m_pieces):
-                    specs.append(ParameterSpec(f"M_{s}", s, "mass_factor"))
-        else:
-            specs = list(parameters)
+        if isinstance(parameters, str):  # the former spellings
+            if parameters not in ("factors", "none"):
+                raise InputError(f"parameters must be a sequence of ParameterSpec or None, not {parameters!r}")
+            parameters = None if parameters == "factors" else ()
+        specs = self.factor_specs(subs, k_pieces, m_pieces) if parameters is None else list(parameters)
         params, terms = [], []
         for sp_ in specs:
             j = len(params)  # index of this spec's (first) parameter

@@ -71,7 +71,7 @@ def dof_map_from_labels(n: int, dof_labels=None) -> DofMap:
 
 
 def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_labels=None, k0=None, m0=None,
-                        parameters="factors", name: str = "") -> Model:
+                        parameters=None, name: str = "") -> Model:
     """Affine model from matrix pieces.
 
     Parameters
@@ -85,9 +85,10 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
         (node id, component 0..5) of each DOF.
     k0, m0 : matrix, optional
         Fixed parts that no parameter scales (substructure ``"fixed"``).
-    parameters : "factors", "none" or list of ParameterSpec
-        "factors": ``K_<sub>`` for every K piece and ``M_<sub>`` for every M piece of a dict.
-        Specs of kind ``stiffness_factor`` or ``mass_factor`` set names, values and bounds.
+    parameters : sequence of ParameterSpec, optional
+        Specs of kind ``stiffness_factor`` or ``mass_factor`` (names, values, bounds); an empty
+        sequence for none. Default (None): ``K_<sub>`` for every K piece and ``M_<sub>`` for every
+        M piece of a dict. The strings "factors" and "none" mean the same as None and ().
     name : str
 
     Returns
@@ -122,12 +123,13 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
     if fixed_m is not None:
         mp.append(Piece("fixed/matrix/M", idx["fixed"], fixed_m))
     dofmap = dof_map_from_labels(n, dof_labels)
-    if isinstance(parameters, str):
+    if isinstance(parameters, str):  # the former spellings
         if parameters not in ("factors", "none"):
-            raise InputError(f"parameters must be 'factors', 'none' or a list of ParameterSpec, not {parameters!r}")
-        specs = [] if parameters == "none" else (
-            [ParameterSpec(f"K_{s}", s, "stiffness_factor") for s in K]
-            + ([] if whole_mass else [ParameterSpec(f"M_{s}", s, "mass_factor") for s in M]))
+            raise InputError(f"parameters must be a sequence of ParameterSpec or None, not {parameters!r}")
+        parameters = None if parameters == "factors" else ()
+    if parameters is None:
+        specs = ([ParameterSpec(f"K_{s}", s, "stiffness_factor") for s in K]
+                 + ([] if whole_mass else [ParameterSpec(f"M_{s}", s, "mass_factor") for s in M]))
     else:
         specs = list(parameters)
     params, terms = [], []
