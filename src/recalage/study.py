@@ -306,7 +306,7 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
                 if not isinstance(v, list) or not all(isinstance(x, int) for x in v):
                     raise ctx.err(f"model.substructures.{k} must be an array of element ids")
         bdf = read_bdf(ctx.resolve(m["path"], "model.path"), substructures=subs, spc_id=m.get("spc_id"),
-                       mass=m.get("mass"), parameters=_parameter_specs(ctx, params) if params else "factors")
+                       mass=m.get("mass"), parameters=_parameter_specs(ctx, params) if params else None)
         model = bdf.model
     elif src == "matrices":
         if "k" not in m or "m" not in m and "m0" not in m:
@@ -332,7 +332,7 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
         model = model_from_matrices(kp, mp, dof_labels=lab,
                                     k0=mat(m["k0"], "model.k0") if "k0" in m else None,
                                     m0=mat(m["m0"], "model.m0") if "m0" in m else None,
-                                    parameters=_parameter_specs(ctx, params) if params else "factors",
+                                    parameters=_parameter_specs(ctx, params) if params else None,
                                     name=Path(ctx.path).stem)
     else:
         from .examples.registry import load_example

@@ -43,4 +43,7 @@ def test_builder_parameters_are_a_sequence_or_none():
     builder = three_element_beam()
     assert builder.build(()).parameters == ()
     assert [p.name for p in builder.build().parameters] == ["K_beam", "M_beam"]
-    assert builder.build("none").parameters == ()   # the former spelling still works
+    with pytest.warns(DeprecationWarning, match="give None"):
+        assert builder.build("none").parameters == ()   # the former spelling still works, deprecated
+    with pytest.raises(InputError, match="sequence of ParameterSpec or None"):
+        builder.build("all")

@@ -248,7 +248,7 @@ def _element_labels(bdf, substructures, source):
 
 
 def read_bdf(path: str | os.PathLike, *, substructures: Mapping[str, Iterable[int]] | None = None,
-             spc_id: int | None = None, mass: str | None = None, parameters="factors",
+             spc_id: int | None = None, mass: str | None = None, parameters=None,
              name: str | None = None) -> BdfResult:
     """Read a Nastran deck into a model.
 
@@ -262,8 +262,8 @@ def read_bdf(path: str | os.PathLike, *, substructures: Mapping[str, Iterable[in
         SPC set to apply (default: the case control's ``SPC =``, or the only set).
     mass : {"lumped", "coupled"}, optional
         Override PARAM COUPMASS.
-    parameters : "factors", "none" or list of ParameterSpec
-        Passed to :meth:`ModelBuilder.build`.
+    parameters : sequence of ParameterSpec, optional
+        Passed to :meth:`ModelBuilder.build` (default None: a K and an M factor per substructure).
     name : str, optional
         Model name (default: the file stem).
 

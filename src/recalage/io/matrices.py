@@ -226,7 +226,7 @@ def read_dof_labels(path_or_array, n: int | None = None, source: str | None = No
 
 
 def load_matrix_model(k: Mapping[str, object], m=None, *, dof_labels=None, k0=None, m0=None,
-                      parameters="factors", name: str = "") -> "object":
+                      parameters=None, name: str = "") -> "object":
     """A Model from matrix files: ``k = {substructure: path}``, ``m`` a path or such a mapping.
 
     Paths may name a variable: ``"pieces.mat:K3"``. ``dof_labels``: array or file (node,

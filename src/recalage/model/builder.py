@@ -61,6 +61,22 @@ class ParameterSpec:
     unit: str = ""
 
 
+def legacy_parameters(parameters):
+    """``parameters`` of :meth:`ModelBuilder.build` with the former strings mapped (deprecated).
+
+    "factors" -> None (a K and an M factor per substructure), "none" -> () (no parameter).
+    """
+    if not isinstance(parameters, str):
+        return parameters
+    if parameters not in ("factors", "none"):
+        raise InputError(f"parameters must be a sequence of ParameterSpec or None, not {parameters!r}")
+    import warnings
+
+    warnings.warn(f"parameters={parameters!r} is deprecated: give None (a factor per substructure) or () (none)",
+                  DeprecationWarning, stacklevel=3)
+    return None if parameters == "factors" else ()
+
+
 class ModelBuilder:
     """Collects nodes, element blocks and constraints; :meth:`build` returns a frozen Model.
 
@@ -154,7 +170,7 @@ class ModelBuilder:
             The model's parameters; an empty sequence for none. Default (None): a stiffness factor
             ``K_<sub>`` and a mass factor ``M_<sub>`` for every substructure that has stiffness or
             mass (:meth:`factor_specs`). The strings "factors" and "none" of earlier versions
-            mean the same as None and ().
+            still mean None and (), with a DeprecationWarning.
         autospc : bool
             Remove free DOFs that carry neither stiffness nor mass (as Nastran's AUTOSPC).
         """
@@ -270,10 +286,7 @@ class ModelBuilder:
         return specs
 
     def _parameters(self, parameters, subs, k_pieces, m_pieces, props):
-        if isinstance(parameters, str):  # the former spellings
-            if parameters not in ("factors", "none"):
-                raise InputError(f"parameters must be a sequence of ParameterSpec or None, not {parameters!r}")
-            parameters = None if parameters == "factors" else ()
+        parameters = legacy_parameters(parameters)
         specs = self.factor_specs(subs, k_pieces, m_pieces) if parameters is None else list(parameters)
         params, terms = [], []
         for sp_ in specs:

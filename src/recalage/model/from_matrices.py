@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from ..fe.dofs import DofMap
-from .builder import ParameterSpec
+from .builder import ParameterSpec, legacy_parameters
 from .model import Model, Piece
 from .parameters import Parameter, Term
 
@@ -88,7 +88,7 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
     parameters : sequence of ParameterSpec, optional
         Specs of kind ``stiffness_factor`` or ``mass_factor`` (names, values, bounds); an empty
         sequence for none. Default (None): ``K_<sub>`` for every K piece and ``M_<sub>`` for every
-        M piece of a dict. The strings "factors" and "none" mean the same as None and ().
+        M piece of a dict. The strings "factors" and "none" (deprecated) mean None and ().
     name : str
 
     Returns
@@ -123,10 +123,7 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
     if fixed_m is not None:
         mp.append(Piece("fixed/matrix/M", idx["fixed"], fixed_m))
     dofmap = dof_map_from_labels(n, dof_labels)
-    if isinstance(parameters, str):  # the former spellings
-        if parameters not in ("factors", "none"):
-            raise InputError(f"parameters must be a sequence of ParameterSpec or None, not {parameters!r}")
-        parameters = None if parameters == "factors" else ()
+    parameters = legacy_parameters(parameters)
     if parameters is None:
         specs = ([ParameterSpec(f"K_{s}", s, "stiffness_factor") for s in K]
                  + ([] if whole_mass else [ParameterSpec(f"M_{s}", s, "mass_factor") for s in M]))
