@@ -61,7 +61,7 @@ class ParameterSpec:
     unit: str = ""
 
 
-def legacy_parameters(parameters):
+def legacy_parameters(parameters, stacklevel: int = 3):
     """``parameters`` of :meth:`ModelBuilder.build` with the former strings mapped (deprecated).
 
     "factors" -> None (a K and an M factor per substructure), "none" -> () (no parameter).
@@ -73,7 +73,7 @@ def legacy_parameters(parameters):
     import warnings
 
     warnings.warn(f"parameters={parameters!r} is deprecated: give None (a factor per substructure) or () (none)",
-                  DeprecationWarning, stacklevel=3)
+                  DeprecationWarning, stacklevel=stacklevel)
     return None if parameters == "factors" else ()
 
 
@@ -286,7 +286,7 @@ class ModelBuilder:
         return specs
 
     def _parameters(self, parameters, subs, k_pieces, m_pieces, props):
-        parameters = legacy_parameters(parameters)
+        parameters = legacy_parameters(parameters, stacklevel=5)   # the caller of build()
         specs = self.factor_specs(subs, k_pieces, m_pieces) if parameters is None else list(parameters)
         params, terms = [], []
         for sp_ in specs:
