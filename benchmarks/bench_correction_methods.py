@@ -35,7 +35,7 @@ def main() -> None:
               n_eval, [it.correction.n_evaluations for it in res.iterations[1:]], "xi_T %.4f %%" % res.final.xi_T,
               flush=True)
         pl = ex.planted["parameters"]
-        print("  worst planted error %.2f %%" % max(100 * abs(res.final.values[k] / v - 1) for k, v in pl.items()),
+        print("  worst planted error %.2f %%" % max(100 * abs(res.final.parameters[k] / v - 1) for k, v in pl.items()),
               "corrected", sorted(res.parameters))
     if len(out) == 2:
         a, b = [out[k].values for k in meths]

@@ -117,7 +117,7 @@ def one_size(dof: int, full_order: bool, settings: dict | None = None, basis_opt
                corrected={k: float(v) for k, v in res.parameters.items()},
                planted={k: float(v) for k, v in ex.planted["parameters"].items()},
                defective=res.sensors.defective if res.sensors else [], method=res.problem and _method(res),
-               planted_error=max(abs(res.final.values[k] / v - 1) for k, v in ex.planted["parameters"].items()))
+               planted_error=max(abs(res.final.parameters[k] / v - 1) for k, v in ex.planted["parameters"].items()))
     from recalage.fe.linalg import solver_report
 
     out["solver"] = solver_report()

@@ -52,8 +52,8 @@ def one(settings, noise, seed):
     res = update(p, UpdateSettings(xi_0=0.0, max_iterations=1))
     flagged = res.sensors.defective
     loc = res.iterations[0].result
-    top = loc.substructures[int(np.argmax(loc.substructure_T))]
-    v = res.final.values
+    top = loc.substructure_names[int(np.argmax(loc.substructure_T))]
+    v = res.final.parameters
     eE = abs(v["E_7"] / E_REF - 1) * 100 if "E_7" in res.parameters else np.nan
     er = abs(v["rho_7"] / RHO_REF - 1) * 100 if "rho_7" in res.parameters else np.nan
     return flagged == ["10"], ratio, top == "7", eE, er

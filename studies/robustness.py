@@ -76,8 +76,8 @@ def score(case: str, seed: int, res, truth_values: dict, planted_sensors, proble
           seconds: float) -> Run:
     """Compare an UpdateResult with what the case planted."""
     model = res.problem.model
-    init = res.initial.values
-    final = res.final.values
+    init = res.initial.parameters
+    final = res.final.parameters
     planted = [n for n, v in truth_values.items() if not math.isclose(init[n], v, rel_tol=1e-12)]
     unc = getattr(res, "uncertainty", None)
     iv = None

@@ -36,6 +36,8 @@ log = logging.getLogger(__name__)
 SCHEMA = "recalage.checkpoint/1"
 FILE = "checkpoint.npz"
 _SKIP = {("Iteration", "result"), ("SensorReport", "results")}
+#: fields renamed since the format's first version: class -> {new name: old name}
+_RENAMED = {"Iteration": {"parameters": "values"}}
 
 
 def _types() -> dict:
@@ -95,6 +97,9 @@ def _dec(x, arrays, types: dict):
     if "__type__" in x:
         cls = types[str(x["__type__"])]
         got = x.get("fields", {})
+        for new, old in _RENAMED.get(cls.__name__, {}).items():   # checkpoints of earlier versions
+            if new not in got and old in got:
+                got = {**got, new: got[old]}
         obj = object.__new__(cls)  # restored as saved: no re-normalisation in __post_init__
         for f in dataclasses.fields(cls):
             if f.name in got:
@@ -231,7 +236,7 @@ class Checkpoint:
             if type(state).__name__ != "LoopState" or not state.iterations:
                 raise ValueError("no iteration")
             for it in state.iterations:
-                if not all(math.isfinite(float(v)) for v in it.values.values()):
+                if not all(math.isfinite(float(v)) for v in it.parameters.values()):
                     raise ValueError("non-finite parameter value")
         except Exception as exc:
             raise InputError(f"unreadable checkpoint ({type(exc).__name__}: {str(exc)[:60]}); run without "

@@ -212,7 +212,7 @@ def report_parts(initial: CREResult, res: UpdateResult, loc0, loc1, reference: d
                                            "Localisation after sensor handling (eq. 15)", top=30))
     parts.append(tables.history_table(res.iterations))
     if final_params:
-        parts.append(tables.correction_table({n: it0.values[n] for n in final_params}, final_params, reference,
+        parts.append(tables.correction_table({n: it0.parameters[n] for n in final_params}, final_params, reference,
                                              getattr(res, "uncertainty", None)))
     parts += statistics_parts(res)
     why = [f"  {it.number}: {it.reason}" for it in res.iterations if it.reason]
@@ -273,7 +273,7 @@ def result_summary(name: str, model: Model, data: ModalData, cre: CRESettings, s
         "stop_reason": res.stop_reason,
         "iterations": [it.to_dict() for it in res.iterations],
         "parameters": {k: float(v) for k, v in final_params.items()},
-        "initial_parameters": {k: float(it0.values[k]) for k in final_params},
+        "initial_parameters": {k: float(it0.parameters[k]) for k in final_params},
         "at_bounds": res.at_bounds,
         "uncorrectable": res.uncorrectable,
         "limits": res.limits(),

@@ -23,8 +23,8 @@ def test_noise_free_updating_recovers_a_stiffness_error_in_any_single_group(grou
     res = update(CREProblem(model, data, CRESettings(noise_level=1e-3)), UpdateSettings(xi_0=0.05, max_iterations=3),
                  check=False)
     assert str(group) in res.iterations[1].selected
-    assert res.final.values[f"E_{group}"] == pytest.approx(E_REF, rel=2e-3)
-    assert res.final.values[f"rho_{group}"] == pytest.approx(RHO_REF, rel=5e-3)
+    assert res.final.parameters[f"E_{group}"] == pytest.approx(E_REF, rel=2e-3)
+    assert res.final.parameters[f"rho_{group}"] == pytest.approx(RHO_REF, rel=5e-3)
     assert res.final.xi_T < 0.05
 
 

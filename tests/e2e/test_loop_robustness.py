@@ -28,8 +28,8 @@ def test_mass_matrix_without_parameter_is_reported_not_selected():
     res = update(problem, UpdateSettings(xi_0=0.15))
     assert res.stop_reason == "converged"
     assert all("mass" not in it.selected for it in res.iterations)
-    assert res.final.values["K_g7"] == pytest.approx(0.88, rel=0.02)
-    assert res.final.values["K_g3"] == pytest.approx(1.12, rel=0.02)
+    assert res.final.parameters["K_g7"] == pytest.approx(0.88, rel=0.02)
+    assert res.final.parameters["K_g3"] == pytest.approx(1.12, rel=0.02)
     assert res.uncorrectable and next(iter(res.uncorrectable)) == "mass"
     assert any(line.startswith("error in parts with no free parameter") for line in res.limits())
     assert "error in parts with no free parameter" in res.iterations[0].reason
@@ -57,8 +57,8 @@ def test_two_simultaneous_errors_are_both_recovered():
     data = beam_measurements(truth=beam_model(E=E), bad_sensor=None)
     res = update(CREProblem(beam_model(), data), UpdateSettings(xi_0=0.1))
     assert res.stop_reason == "converged"
-    assert res.final.values["E_4"] == pytest.approx(E[3], rel=0.01)
-    assert res.final.values["E_6"] == pytest.approx(E[5], rel=0.01)
+    assert res.final.parameters["E_4"] == pytest.approx(E[3], rel=0.01)
+    assert res.final.parameters["E_6"] == pytest.approx(E[5], rel=0.01)
 
 
 def test_candidates_restrict_the_localisation():

@@ -15,7 +15,7 @@ def test_selection_is_every_group_above_delta_times_the_maximum():
     for delta in (0.3, 0.5, 0.8, 1.0):
         loc = localise(RES, delta=delta)
         c = RES.substructure_T
-        expect = {s for s, v in zip(RES.substructures, c) if v >= delta * c.max()}
+        expect = {s for s, v in zip(RES.substructure_names, c) if v >= delta * c.max()}
         assert set(loc.selected) == expect
         assert loc.selected[0] == "7"
 

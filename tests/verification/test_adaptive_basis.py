@@ -82,8 +82,8 @@ def test_reduced_update_with_the_adapter_recovers_a_stiffness_error_like_full_or
     assert b.reduced.n_basis < model.n_dof / 3
     red = update(b.problem(data, cre), s, check=False, adapter=b)
     assert red.iterations[1].selected == full.iterations[1].selected
-    assert red.final.values["E_4"] == pytest.approx(E_REF, rel=2e-3)
-    assert red.final.values["rho_4"] == pytest.approx(RHO_REF, rel=5e-3)
+    assert red.final.parameters["E_4"] == pytest.approx(E_REF, rel=2e-3)
+    assert red.final.parameters["rho_4"] == pytest.approx(RHO_REF, rel=5e-3)
     assert b.rebuilds >= 1  # E_4 moved by 13 %: the basis was rebuilt at the corrected values
     assert red.problem.model is b.reduced
     chk = check_reduction(red.problem.model, data, red.values, settings=cre, norms=red.problem.G)
@@ -101,8 +101,8 @@ def test_cumulative_updating_corrects_earlier_parameters_again():
     assert len(res.iterations) >= 3
     first = set(res.iterations[1].corrected)
     assert first and first <= set(res.iterations[2].corrected)
-    assert res.final.values["E_3"] == pytest.approx(E_REF, rel=1e-2)
-    assert res.final.values["E_7"] == pytest.approx(E_REF, rel=1e-2)
+    assert res.final.parameters["E_3"] == pytest.approx(E_REF, rel=1e-2)
+    assert res.final.parameters["E_7"] == pytest.approx(E_REF, rel=1e-2)
 
 
 def test_pruning_puts_back_a_correction_the_data_do_not_support():
@@ -119,8 +119,8 @@ def test_pruning_puts_back_a_correction_the_data_do_not_support():
     assert it.selected == () and it.corrected == ("E_7",)
     assert it.support is not None and it.support.dropped == ["rho_7"]
     assert "rho_7" not in res.parameters and "E_7" in res.parameters
-    assert res.final.values["rho_7"] == ex.model.values[ex.model.parameter_names.index("rho_7")]
-    assert res.final.values["E_7"] == pytest.approx(E_REF, rel=5e-3)
+    assert res.final.parameters["rho_7"] == ex.model.values[ex.model.parameter_names.index("rho_7")]
+    assert res.final.parameters["E_7"] == pytest.approx(E_REF, rel=5e-3)
     # the test itself: a large, well-determined change is worth far more than the threshold
     sup = correction_support(res.problem, ["E_7"], res.values, ex.model.values)
     assert sup.supported.all() and sup.delta_J[0] > 10 * sup.threshold * sup.J

@@ -252,7 +252,7 @@ def evaluate_cmd(args) -> int:
         return 0
     _print(mode_table(res, f"{src.name}: {src.model.n_dof} DOF, {src.data.n_modes} modes, {src.data.sensors.n} channels"))
     _print("")
-    _print(contribution_table(res.substructures, res.substructure_T, "Substructures by contribution (eq. 15)"))
+    _print(contribution_table(res.substructure_names, res.substructure_T, "Substructures by contribution (eq. 15)"))
     _print("")
     _print(contribution_table(res.sensor_labels, res.sensor_T, "Sensors by contribution (eq. 20)",
                               top=args.top, what="sensor"))

@@ -539,7 +539,7 @@ class ForcedCREProblem:
                            for k, e in zip(line, exc)])
         return ForcedCREResult(
             mode_labels=labels, f_test=self.data.frequencies_hz[line], weights=self.weights,
-            xi2=xi2, e2=e2, D2=D2, substructures=m.substructures, substructure=sub, element_ids=eids,
+            xi2=xi2, e2=e2, D2=D2, substructure_names=m.substructures, substructure=sub, element_ids=eids,
             element=elem, sensor_labels=self.data.sensors.labels, sensor=cat([r.sensor for r in out]) / D2,
             U=U, V=U - lam / system.aK, W=U + lam / system.aM, correlation=None,
             parameters={p.name: float(x) for p, x in zip(m.parameters, v)},

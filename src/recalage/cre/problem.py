@@ -41,7 +41,8 @@ class CREResult:
         CRE, modified CRE and normaliser of each mode, computed with each measured shape
         normalised by a power of two (multiply by ``shape_scale**2`` for the data's scale); every
         relative indicator is a ratio to D2 and does not depend on the scale.
-    substructures : tuple of str
+    substructure_names : tuple of str
+        Names of the substructures, the rows of ``substructure`` (``substructures`` is an alias).
     substructure : ndarray, shape (n_sub, N)
         Relative CRE of each substructure (eq. 12); columns add up to xi_r^2.
     element_ids : ndarray, shape (n_elem,)
@@ -67,7 +68,7 @@ class CREResult:
     xi2: np.ndarray
     e2: np.ndarray
     D2: np.ndarray
-    substructures: tuple
+    substructure_names: tuple
     substructure: np.ndarray
     element_ids: np.ndarray
     element: np.ndarray
@@ -81,6 +82,11 @@ class CREResult:
     shape_scale: np.ndarray | None = field(default=None, kw_only=True)  # kw-only: subclasses add fields
 
     # ------------------------------------------------------------------ derived indicators
+    @property
+    def substructures(self) -> tuple:
+        """The substructure names (as ``Model.substructures``): ``substructure_names``."""
+        return self.substructure_names
+
     @property
     def xi_r2(self) -> np.ndarray:
         """Relative CRE per mode, xi^2 / D^2, shape (N,)."""
@@ -137,7 +143,7 @@ class CREResult:
             "xi_T": self.xi_T,
             "J": self.J,
             "modes": self.mode_table_rows(),
-            "substructures": {s: float(v) for s, v in zip(self.substructures, self.substructure_T)},
+            "substructures": {s: float(v) for s, v in zip(self.substructure_names, self.substructure_T)},
             "sensors": {s: float(v) for s, v in zip(self.sensor_labels, self.sensor_T)},
             "parameters": dict(self.parameters),
         }
@@ -197,7 +203,7 @@ class CREProblem:
     >>> ex = load_example("beam")
     >>> p = CREProblem(ex.model, ex.data)
     >>> r = p.evaluate()
-    >>> round(r.xi_T, 3), r.substructures[int(r.substructure_T.argmax())], r.sensor_labels[int(r.sensor_T.argmax())]
+    >>> round(r.xi_T, 3), r.substructure_names[int(r.substructure_T.argmax())], r.sensor_labels[int(r.sensor_T.argmax())]
     (0.708, '7', '10')
     >>> c = p.cost()
     >>> round(c.J, 8) == round(r.J, 8), c.gradient.shape
@@ -285,7 +291,7 @@ class CREProblem:
         return CREResult(
             mode_labels=self.data.mode_labels, f_test=self.data.frequencies_hz, weights=self.data.weights,
             xi2=e.xi2, e2=e.e2, D2=D2,
-            substructures=m.substructures, substructure=sub, element_ids=eids, element=elem,
+            substructure_names=m.substructures, substructure=sub, element_ids=eids, element=elem,
             sensor_labels=self.data.sensors.labels, sensor=sensor / D2,
             U=self._data_units(f.U), V=self._data_units(f.V), W=self._data_units(f.W), correlation=corr,
             parameters={p.name: float(x) for p, x in zip(m.parameters, v)}, shape_scale=self.ut_scale.copy(),

@@ -102,7 +102,7 @@ def write_evaluation(result: CREResult, model, out: str | Path, *, prefix: str =
     N = result.f_test.shape[0]
     mode_cols = [f"mode_{l}" for l in result.mode_labels]
     files.append(_csv(out / f"{prefix}substructures.csv", ["substructure", "contribution"] + mode_cols,
-                      [[s, result.substructure_T[i], *result.substructure[i]] for i, s in enumerate(result.substructures)]))
+                      [[s, result.substructure_T[i], *result.substructure[i]] for i, s in enumerate(result.substructure_names)]))
     files.append(_csv(out / f"{prefix}sensors.csv", ["sensor", "contribution"] + mode_cols,
                       [[s, result.sensor_T[i], *result.sensor[i]] for i, s in enumerate(result.sensor_labels)]))
     if result.element.size:

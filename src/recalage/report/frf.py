@@ -90,8 +90,7 @@ def frf_section(ctx: ReportContext) -> Section | None:
     up = ctx.update
     fdata = up.problem.data if getattr(up, "problem", None) is not None else data
     res0, res1 = up.initial.result, up.final.result
-    v0 = np.array([up.initial.values[n] if isinstance(up.initial.values, dict) else up.initial.values[i]
-                   for i, n in enumerate(ctx.model.parameter_names)], float)
+    v0 = np.array([up.initial.parameters[n] for n in ctx.model.parameter_names], float)
     v1 = np.asarray(up.values, float)
     f = fdata.frequencies_hz
     f_dense = np.linspace(max(f.min() * 0.5, f.min() - 0.1 * (f.max() - f.min())), f.max() * 1.05, 400)
@@ -117,7 +116,7 @@ def frf_section(ctx: ReportContext) -> Section | None:
     for tag, res in (("initial", res0), ("final", res1)):
         xi_line, sub = _line_shares(res)
         blocks.append(FigureBlock(f"frf_lines_{tag}.png", lambda xi_line=xi_line, sub=sub, res=res, tag=tag:
-                                  line_error_figure(f, sub, res.substructures, xi_line,
+                                  line_error_figure(f, sub, res.substructure_names, xi_line,
                                                     title=F.title_of(ctx.name, f"CRE per frequency line, {tag} model",
                                                                      res.xi_T)),
                                   f"The CRE of each frequency line over the excitations ({tag} model), split by "

@@ -48,11 +48,11 @@ def history_table(iterations) -> str:
     t3 = text_table(header, rows, "Table 3: CRE [%] and frequency error [%] per mode and iteration")
     names = list(dict.fromkeys(n for it in iterations for n in it.corrected))
     rows4 = []
-    v0 = iterations[0].values
+    v0 = iterations[0].parameters
     for n in names:
         row = [n]
         for it in iterations:
-            row.append(f"{it.values[n] / v0[n]:.3f}" if n in it.corrected or it.number == 0 else "")
+            row.append(f"{it.parameters[n] / v0[n]:.3f}" if n in it.corrected or it.number == 0 else "")
         rows4.append(row)
     rows4.append(["xi_T [%]"] + [f"{it.xi_T:.2f}" for it in iterations])
     t4 = text_table(["parameter"] + [str(it.number) for it in iterations], rows4,

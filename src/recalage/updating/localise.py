@@ -117,7 +117,7 @@ def localise(result: CREResult, *, delta: float = 0.8, level: str = "substructur
     if not 0 < delta <= 1:
         raise InputError(f"setting 'delta' must be in (0, 1], got {delta}")
     if level == "substructure":
-        labels = tuple(result.substructures)
+        labels = tuple(result.substructure_names)
         contrib = np.asarray(result.substructure_T, float)
     elif level == "element":
         if result.element.size == 0:

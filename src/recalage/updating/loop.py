@@ -152,8 +152,9 @@ class Iteration:
         Substructures selected by the localisation that led to this model (empty for 0).
     corrected : tuple of str
         Parameters corrected in this iteration.
-    values : dict
-        Every parameter value after the iteration.
+    parameters : dict
+        Every parameter value after the iteration, by name (as ``CREResult.parameters``); the
+        array in the model's order is ``values`` (as ``UpdateResult.values``).
     result : CREResult
         Evaluation of the model after the iteration.
     localisation : Localisation or None
@@ -169,7 +170,7 @@ class Iteration:
     number: int
     selected: tuple
     corrected: tuple
-    values: dict
+    parameters: dict
     result: CREResult
     localisation: Localisation | None = None
     correction: Correction | None = None
@@ -180,9 +181,14 @@ class Iteration:
     def xi_T(self) -> float:
         return self.result.xi_T
 
+    @property
+    def values(self) -> np.ndarray:
+        """Every parameter value after the iteration, shape (n_par,), in the model's order."""
+        return np.array(list(self.parameters.values()), dtype=float)
+
     def to_dict(self) -> dict:
         return {"iteration": self.number, "selected": list(self.selected), "corrected": list(self.corrected),
-                "parameters": {k: float(v) for k, v in self.values.items()}, "xi_T": float(self.xi_T),
+                "parameters": {k: float(v) for k, v in self.parameters.items()}, "xi_T": float(self.xi_T),
                 "modes": self.result.mode_table_rows(), "reason": self.reason,
                 **({"uncorrectable": self.localisation.uncorrectable}
                    if self.localisation is not None and self.localisation.uncorrectable else {}),
@@ -234,7 +240,7 @@ class UpdateResult:
                 for n in it.support.dropped:
                     names.pop(n, None)
             names.update(dict.fromkeys(it.corrected))
-        return {n: self.final.values[n] for n in names}
+        return {n: self.final.parameters[n] for n in names}
 
     @property
     def at_bounds(self) -> list[dict]:
@@ -468,7 +474,7 @@ def _restart(problem: CREProblem, start: LoopState, names, say):
     """Iterations of a resumed loop, evaluated again from their values: (iterations, values, result)."""
     its = []
     for it in start.iterations:
-        v = np.array([it.values[n] for n in names], dtype=float)
+        v = np.array([it.parameters[n] for n in names], dtype=float)
         its.append(dataclasses.replace(it, result=problem.evaluate(v, element_maps=False)))
     say(f"resumed after iteration {its[-1].number}: xi_T = {its[-1].xi_T:.3f} %")
     return its, v, its[-1].result
