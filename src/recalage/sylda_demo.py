@@ -21,11 +21,10 @@ from typing import Callable
 from .cre.problem import CREProblem
 from .cre.settings import CRESettings
 from .progress import ProgressHooks
-from .io.atomic import atomic_open
 from .reduction import AdaptiveBasis, ReducedCREProblem, adapt_basis, check_reduction
 from .updating.localise import localise
 from .updating.loop import UpdateResult, UpdateSettings, update
-from .workflow import report_parts, result_summary, write_html_report
+from .workflow import closing_line, report_parts, result_summary, write_outputs
 from .examples.sylda import DEFAULT_DOF, sylda_example
 
 log = logging.getLogger(__name__)
@@ -166,13 +165,11 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
     final_params = res.parameters
     planted = ex.planted
     reference = {k: v for k, v in planted["parameters"].items()}
-    parts = report_parts(initial, res, loc0, loc1, reference)
-    parts.pop()  # the closing xi_T line comes after the SYLDA-specific blocks
+    parts = report_parts(initial, res, loc0, loc1, reference, closing=False)  # SYLDA blocks before the last line
     missed = [k for k in reference if k not in final_params]
     if missed:
         parts.append("Planted but not corrected: " + ", ".join(missed))
-    parts.append(f"xi_T: {it0.xi_T:.3f} % -> {res.final.xi_T:.3f} % ({res.stop_reason}); noise floor "
-                 f"(the planted truth on these data) {floor:.3f} %")
+    parts.append(closing_line(res, f"noise floor (the planted truth on these data) {floor:.3f} %"))
     if checks:
         parts.append("Reduced vs full-order xi_T: " + "; ".join(
             f"{name}: {c.xi_T_reduced:.4f} vs {c.xi_T_full:.4f} % ({100 * c.relative_error:.3f} %)" for name, c in checks))
@@ -208,13 +205,9 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
         from .io.outputs import OutputSet
 
         with OutputSet(out, info={"command": "demo sylda", "name": "sylda"}) as o:
-            with atomic_open(o.staging / "result.json") as fh:
-                fh.write(summary_json)
-            with atomic_open(o.staging / "report.txt") as fh:
-                fh.write(text + "\n")
-            write_html_report(o.staging, name="sylda", command="demo sylda", summary=summary, model=model, data=data,
-                              initial=initial, update=res, loc0=loc0, loc1=loc1,
-                              inputs=[("SYLDA-like example (generated)", None)], figures_on=figures_on)
+            write_outputs(o.staging, name="sylda", command="demo sylda", summary=summary, summary_json=summary_json,
+                          text=text, model=model, data=data, initial=initial, update=res, loc0=loc0, loc1=loc1,
+                          inputs=[("SYLDA-like example (generated)", None)], figures_on=figures_on, evaluation=False)
             o.publish()
         say(f"wrote {Path(out) / 'result.json'}")
     return summary

@@ -167,30 +167,71 @@ def _run_procedure(model, data, cre, settings, check_sensors, reference, planted
     check_finite_result(res.final.result, "final evaluation")
     files = []
     if outset is not None:
-        out = outset.staging  # published as one set below
-        with atomic_open(out / "result.json") as fh:
-            fh.write(summary_json)
-        files.append(out / "result.json")
-        with atomic_open(out / "report.txt") as fh:
-            fh.write(text + "\n")
-        files.append(out / "report.txt")
-        from .report.export import write_evaluation
-
-        files += write_evaluation(res.final.result, model, out, prefix="final_", vtk=vtk, bdf=bdf)
-        files += write_html_report(out, name=name or model.name, command=command, summary=summary, model=model,
-                                   data=data, initial=initial, update=res, loc0=loc0, loc1=loc1, inputs=inputs,
-                                   warnings=logged, figures_on=figures_on, extra={"vtu": vtk})
-        if bdf_patch and bdf is not None:
-            from .io.bdf_write import write_bdf_patch
-
-            files.append(write_bdf_patch(out / "updated_properties.bdf", bdf, res.values))
-        files = outset.publish(files)
+        files = write_outputs(outset.staging, name=name or model.name, command=command, summary_json=summary_json,
+                              summary=summary, text=text, model=model, data=data, initial=initial, update=res,
+                              loc0=loc0, loc1=loc1, inputs=inputs, warnings=logged, figures_on=figures_on,
+                              vtk=vtk, bdf=bdf if bdf_patch else None, evaluation_bdf=bdf)
+        files = outset.publish(files)  # published as one set
         ckpt.clear()
     return ProcedureResult(initial, res, summary, text, tuple(files))
 
 
-def report_parts(initial: CREResult, res: UpdateResult, loc0, loc1, reference: dict | None = None) -> list[str]:
-    """The printed report as a list of blocks: initial quality, sensors, localisations, Tables 3, 4, 1."""
+def write_outputs(out: Path, *, name: str, command: str, summary: dict, text: str, model: Model, data,
+                  initial: CREResult, update: UpdateResult, loc0, loc1, inputs=(), warnings=(),
+                  figures_on: bool = True, evaluation: bool = True, vtk: bool = True, bdf=None,
+                  evaluation_bdf=None, summary_json: str | None = None) -> list[Path]:
+    """Write the outputs of a run into ``out`` (the staging folder of an OutputSet); the one writer.
+
+    Files, in this order: ``result.json`` (``summary``, strict finite JSON), ``report.txt``
+    (``text``), the final evaluation's CSV tables and VTK error map (``evaluation``; ``vtk``;
+    ``evaluation_bdf`` gives the VTK frames of a Nastran model), ``report.html`` and its figures,
+    and the updated property cards ``updated_properties.bdf`` when ``bdf`` (a BdfResult) is given.
+
+    Returns
+    -------
+    list of Path
+        The files written, for :meth:`recalage.io.outputs.OutputSet.publish`.
+    """
+    from .report.export import strict_json
+
+    files = []
+    with atomic_open(out / "result.json") as fh:
+        fh.write(strict_json(summary, "result.json", indent=2) if summary_json is None else summary_json)
+    files.append(out / "result.json")
+    with atomic_open(out / "report.txt") as fh:
+        fh.write(text + "\n")
+    files.append(out / "report.txt")
+    if evaluation:
+        from .report.export import write_evaluation
+
+        files += write_evaluation(update.final.result, model, out, prefix="final_", vtk=vtk, bdf=evaluation_bdf)
+    files += write_html_report(out, name=name, command=command, summary=summary, model=model, data=data,
+                               initial=initial, update=update, loc0=loc0, loc1=loc1, inputs=inputs,
+                               warnings=warnings, figures_on=figures_on,
+                               extra={"vtu": vtk} if evaluation else None)
+    if bdf is not None:
+        from .io.bdf_write import write_bdf_patch
+
+        files.append(write_bdf_patch(out / "updated_properties.bdf", bdf, update.values))
+    return files
+
+
+def closing_line(res: UpdateResult, note: str | None = None) -> str:
+    """The report's last line: xi_T from start to end, why the loop stopped, and ``note`` (default:
+    the noise-floor verdict, when there is a floor)."""
+    if note is None and getattr(res, "noise_floor", None) is not None:
+        note = res.noise_floor.verdict(res.final.xi_T)
+    return (f"xi_T: {res.iterations[0].xi_T:.3f} % -> {res.final.xi_T:.3f} % ({res.stop_reason})"
+            + (f"; {note}" if note else ""))
+
+
+def report_parts(initial: CREResult, res: UpdateResult, loc0, loc1, reference: dict | None = None, *,
+                 closing: bool = True) -> list[str]:
+    """The printed report as a list of blocks: initial quality, sensors, localisations, Tables 3, 4, 1.
+
+    The last block is :func:`closing_line` unless ``closing`` is False (a caller that adds its own
+    blocks before it, as the SYLDA demo does).
+    """
     rep = res.sensors
     it0 = res.iterations[0]
     final_params = res.parameters
@@ -221,8 +262,8 @@ def report_parts(initial: CREResult, res: UpdateResult, loc0, loc1, reference: d
     limits = res.limits()
     if limits:
         parts.append("Limits met:\n" + "\n".join(f"  {line}" for line in limits))
-    parts.append(f"xi_T: {it0.xi_T:.3f} % -> {res.final.xi_T:.3f} % ({res.stop_reason})"
-                 + (f"; {res.noise_floor.verdict(res.final.xi_T)}" if getattr(res, "noise_floor", None) else ""))
+    if closing:
+        parts.append(closing_line(res))
     return parts
 
 

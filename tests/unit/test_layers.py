@@ -32,8 +32,9 @@ FORBIDDEN = {
 }
 #: leaf utilities every layer may use: they import nothing of recalage but errors
 _ALL = {"fe", "model", "measurement", "correlation", "cre", "reduction", "updating", "io", "report", "workflow",
-        "examples", "study", "checkpoint", "sylda_demo", "cli", "compute", "executors", "progress"}
-for _leaf in ("compute", "executors", "progress", "errors"):
+        "examples", "study", "checkpoint", "sylda_demo", "cli", "compute", "executors", "progress", "text",
+        "settings_doc"}
+for _leaf in ("compute", "executors", "progress", "errors", "text", "settings_doc"):
     FORBIDDEN[_leaf] = _ALL - {_leaf}
 
 

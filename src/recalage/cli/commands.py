@@ -215,7 +215,7 @@ def modes_cmd(args) -> int:
 
         print_json({"frequencies_hz": [float(f) for f in r.frequencies_hz], "n_dof": int(m.n_dof)})
         return 0
-    from ..correlation.table import text_table
+    from ..text import text_table
 
     _print(text_table(["mode", "f [Hz]"], [[str(i + 1), f"{f:.5g}"] for i, f in enumerate(r.frequencies_hz)],
                       f"{src.name}: {m.n_dof} DOF, {len(m.substructures)} substructures, "
@@ -305,7 +305,7 @@ def sensors_cmd(args) -> int:
                     "z": {l: float(z) for l, _, z in rep.initial.ranking()}})
         _sensor_report(args, src, rep, cre, logged)
         return 0
-    from ..correlation.table import text_table
+    from ..text import text_table
 
     rows = [[l, f"{v:.4e}", f"{z:.1f}", "*" if l in rep.initial.outliers else ""]
             for l, v, z in rep.initial.ranking()[: args.top]]

@@ -11,7 +11,7 @@ from ..measurement.modal_data import ModalData, Sensors
 from .mac import auto_mac, mac_matrix
 from .pairing import Pairing, pair_modes
 from .subspace import SubspaceMatch, close_groups, subspace_mac
-from .table import text_table
+from ..text import text_table
 
 
 def shapes_at_sensors(sensors: Sensors, dofmap, shapes: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError, check_array
 from .mac import delta_f_percent
-from .table import text_table
+from ..text import text_table
 
 log = logging.getLogger(__name__)
 

@@ -20,7 +20,7 @@ import scipy.linalg as sla
 
 from ..errors import InputError, check_array
 from .mac import _apply, _shapes, _weight, mac_matrix
-from .table import text_table
+from ..text import text_table
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..correlation.table import text_table
+from ..text import text_table
 from ..cre.problem import CREResult
 
 

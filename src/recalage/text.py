@@ -1,4 +1,4 @@
-"""Plain-text tables for correlation results."""
+"""Plain-text tables: the one formatter of every table recalage prints (correlation, CRE, updating)."""
 
 from __future__ import annotations
 
