@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -224,24 +225,48 @@ def modes_cmd(args) -> int:
 
 
 # --------------------------------------------------------------------------- evaluate
-def evaluate_cmd(args) -> int:
+@dataclass
+class _Session:
+    """What evaluate and sensors share: the source, the CRE settings, the problem, the warnings."""
+
+    src: Source
+    cre: object
+    problem: object
+    logged: list
+    hooks: object
+
+
+@contextmanager
+def _session(args):
+    """The source of ``args`` resolved, the CRE settings with the command line's, its problem on the
+    compute executor (``[compute]``, --workers/--scheduler), warnings captured for the report and
+    progress shown while the block runs."""
+    from ..compute import compute_executor
     from ..cre.forced import problem_for
-    from ..report.tables import contribution_table, mode_table
+    from ..report.logcapture import captured_warnings
 
     if args.out:
         check_output_dir(args.out)
-    from ..compute import compute_executor
-    from ..report.logcapture import captured_warnings
-
     src = resolve(args.source, need_data=True, strict=getattr(args, "strict", None) or None,
                   drop_unobservable=args.drop_unobservable or None)
     prog = _progress(args)
     hooks = prog.hooks()
     cre = _cre_settings(args, src.cre)
-    with captured_warnings() as logged, compute_executor(_compute_settings(args, src)) as ex:
-        res = problem_for(src.model, src.data, cre, executor=ex,
-                          progress=None if hooks is None else hooks.solves(src.data)).evaluate()
-    prog.close()
+    try:
+        with captured_warnings() as logged, compute_executor(_compute_settings(args, src)) as ex:
+            problem = problem_for(src.model, src.data, cre, executor=ex,
+                                  progress=None if hooks is None else hooks.solves(src.data))
+            yield _Session(src, cre, problem, logged, hooks)
+    finally:
+        prog.close()
+
+
+def evaluate_cmd(args) -> int:
+    from ..report.tables import contribution_table, mode_table
+
+    with _session(args) as session:
+        res = session.problem.evaluate()
+    src, cre, logged = session.src, session.cre, session.logged
     from ..report.export import check_finite_result
 
     check_finite_result(res, f"{args.source}: evaluation")  # nothing printed or written unless finite
@@ -280,23 +305,13 @@ def _settings_of(cre) -> dict:
 
 # --------------------------------------------------------------------------- sensors
 def sensors_cmd(args) -> int:
-    from ..compute import compute_executor
-    from ..cre.forced import problem_for
-    from ..report.logcapture import captured_warnings
     from ..updating.sensors import check_sensors
 
-    if args.out:
-        check_output_dir(args.out)
-    src = resolve(args.source, need_data=True, strict=getattr(args, "strict", None) or None,
-                  drop_unobservable=args.drop_unobservable or None)
-    prog = _progress(args)
-    hooks = prog.hooks()
-    cre = _cre_settings(args, src.cre)
-    with captured_warnings() as logged, compute_executor(_compute_settings(args, src)) as ex:
-        rep = check_sensors(problem_for(src.model, src.data, cre, executor=ex,
-                                       progress=None if hooks is None else hooks.solves(src.data)),
-                            correct=not args.remove_only, progress=None if hooks is None else hooks.step)
-    prog.close()
+    with _session(args) as session:
+        hooks = session.hooks
+        rep = check_sensors(session.problem, correct=not args.remove_only,
+                            progress=None if hooks is None else hooks.step)
+    src, cre, logged = session.src, session.cre, session.logged
     if args.json:
         from .main import print_json
 

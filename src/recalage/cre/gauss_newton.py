@@ -29,9 +29,8 @@ This module holds the formula, shared by the full-order problem (:func:`full_gau
 sparse factorisation per mode) and the reduced one
 (:func:`recalage.reduction.gauss_newton.reduced_gauss_newton`, dense, in the modal Schur form).
 
-Note (issue 13 / issue 16): written while the shared CRE-formula module of the refactor had not
-landed; :func:`mode_terms` is the residual-form formula and belongs with the energies, indicators
-and gradient there once it exists (the two back-ends here only gather fields and products).
+The residual-form formula itself is :func:`mode_terms` (the energy form, indicators and gradient
+are in :mod:`recalage.cre.formulas`); the two back-ends only gather fields and products.
 """
 
 from __future__ import annotations

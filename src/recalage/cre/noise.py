@@ -263,7 +263,7 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
         raise InputError(f"noise shape must be 'peak' or 'reading', got {shape!r}")
     unit = NoiseModel(shape, 1.0, "unit")
     dirs = noise_directions(unit, problem.data)
-    resp = mode_responses(problem, problem.model._values(values), dirs)
+    resp = mode_responses(problem, problem.model.parse(values), dirs)
     w = _weights(problem, resp)
     obs = expc = 0.0
     n_eff = 0.0
@@ -346,7 +346,7 @@ def noise_floor(problem, values=None, noise: NoiseModel | None = None, *, band: 
     -------
     NoiseFloor
     """
-    v = problem.model._values(values)
+    v = problem.model.parse(values)
     nm = resolve_noise(problem, v, noise, n_parameters=n_parameters)
     if method == "bootstrap":
         return bootstrap_floor(problem, v, nm, band=band, n_draws=n_draws, seed=seed)
@@ -390,7 +390,7 @@ def bootstrap_floor(problem, values, noise: NoiseModel, *, band: float = 0.90, n
         from .forced_noise import forced_bootstrap_floor
 
         return forced_bootstrap_floor(problem, values, noise, band=band, n_draws=n_draws, seed=seed)
-    v = problem.model._values(values)
+    v = problem.model.parse(values)
     base = problem.evaluate(v, n_model_modes=0, element_maps=False)
     pred = problem.Pi @ base.U
     dirs = noise_directions(noise, problem.data)

@@ -96,7 +96,7 @@ def mode_responses(problem, values, directions: list[np.ndarray], *, adjoint: bo
     list of ModeResponse, one per mode
     """
     model = problem.model
-    v = model._values(values)
+    v = model.parse(values)
     K = _as_matrix(model.stiffness(v))
     M = _as_matrix(model.mass(v))
     Pi = problem.Pi

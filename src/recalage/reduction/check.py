@@ -82,7 +82,7 @@ def check_reduction(reduced: ReducedModel, data: ModalData, values=None, *, sett
     tol : float
         Relative tolerance on xi_T.
     """
-    v = reduced._values(values)
+    v = reduced.parse(values)
     G = full_norms(reduced.full, data, settings) if norms is None else norms
     pf = full_problem or CREProblem(reduced.full, data, settings, norms=G)
     pr = CREProblem(reduced, data, settings, norms=G)
@@ -111,7 +111,7 @@ def adapt_basis(reduced: ReducedModel, data: ModalData, values=None, *, paramete
     checks : list of ReductionCheck
         The first check and one after every change of basis.
     """
-    v = reduced._values(values)
+    v = reduced.parse(values)
     red = reduced.with_values(v)
     full = red.full
     G = full_norms(full, data, settings) if norms is None else norms

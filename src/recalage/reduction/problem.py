@@ -192,11 +192,7 @@ class ReducedCREProblem(CREProblem):
         and lose much under load); ``method`` chooses the back-end (:data:`METHODS`).
         """
         with single_thread_blas():
-            v, theta, K, M = self.assemble(values)
-            f, prods = self.fields(K, M, adjoint=True, method=method)
-            data, _ = formulas.data_terms(f.residual, self.G, batched=True)
-            e = formulas.energies(f, {"K": K, "M": M}, data, self.settings.c, prods, batched=True)
-            check_energies(e.xi2, e.e2, e.D2, self.data, v, self.model)
+            v, theta, K, M, f, e, _ = self._energies(values, adjoint=True, method=method)
             z = self.data.weights
             alpha, beta = formulas.cost_weights(z, e)
             grad = formulas.gradient(f, self.model.matrices, theta, alpha, beta)
@@ -212,14 +208,19 @@ class ReducedCREProblem(CREProblem):
         of shape (0, N), with ``element_maps=False``). ``method`` as for :meth:`cost`.
         """
         with single_thread_blas():
-            v, theta, K, M = self.assemble(values)
-            f, prods = self.fields(K, M, adjoint=False, method=method)
-            data, sensor = formulas.data_terms(f.residual, self.G, batched=True)
-            e = formulas.energies(f, {"K": K, "M": M}, data, self.settings.c, prods, batched=True)
-            check_energies(e.xi2, e.e2, e.D2, self.data, v, self.model)
+            v, theta, K, M, f, e, sensor = self._energies(values, adjoint=False, method=method)
             pieces = formulas.piece_energies(f, self.model.matrices, theta)
             self._done()
             return self._result(v, theta, f, e, pieces, sensor, K, M, n_model_modes, element_maps)
+
+    def _energies(self, values, *, adjoint: bool, method: str):
+        """(v, theta, K, M, fields, energies, sensor indicator) at ``values``: what cost and evaluate share."""
+        v, theta, K, M = self.assemble(values)
+        f, prods = self.fields(K, M, adjoint=adjoint, method=method)
+        data, sensor = formulas.data_terms(f.residual, self.G, batched=True)
+        e = formulas.energies(f, {"K": K, "M": M}, data, self.settings.c, prods, batched=True)
+        check_energies(e.xi2, e.e2, e.D2, self.data, v, self.model)
+        return v, theta, K, M, f, e, sensor
 
     def _done(self):
         if self.progress is not None:

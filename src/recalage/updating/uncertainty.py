@@ -129,7 +129,7 @@ def gradient_sensitivity(problem, names, values, noise: NoiseModel) -> np.ndarra
     if is_forced(problem):
         return forced_gradient_sensitivity(problem, names, values, noise)
     model = problem.model
-    v = model._values(values)
+    v = model.parse(values)
     idx = model.parameter_index(list(names))
     th = model.theta(v)
     s = problem.settings
@@ -262,7 +262,7 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
     names = list(names)
     if not names:
         raise InputError("no parameter to give an uncertainty for")
-    v = np.asarray(model._values(values), float).copy()
+    v = np.asarray(model.parse(values), float).copy()
     idx = model.parameter_index(names)
     names = [model.parameters[i].name for i in idx]
     nm = resolve_noise(problem, v, noise, n_parameters=len(names) if n_parameters is None else n_parameters)
