@@ -177,7 +177,18 @@ class ModelBuilder:
         ids, xyz = self.node_table()
         if not self.blocks:
             raise ModelError("the model has no elements")
-        # element DOF codes
+        codes_per_block = self._dof_codes(ids)
+        raw, free, T = self._numbering(ids, xyz, codes_per_block)
+        table, subs = self._element_table()
+        k_pieces, m_pieces, props, projector = self._pieces(raw, codes_per_block, table.substructure, subs, T)
+        if autospc:
+            T, free, k_pieces, m_pieces = _autospc(ids, raw, free, T, k_pieces, m_pieces, projector)
+        dofmap = DofMap(ids, xyz, raw, free, sp.csr_matrix(T))
+        params, terms = self._parameters(parameters, subs, k_pieces, m_pieces, props)
+        return Model(dofmap, k_pieces, m_pieces, tuple(params), tuple(terms), subs, table, self.name)
+
+    def _dof_codes(self, ids: np.ndarray) -> list[np.ndarray]:
+        """Raw DOF codes 6 * node_index + component of every element DOF, one array per block."""
         codes_per_block = []
         for b in self.blocks:
             ni = np.searchsorted(ids, b.nodes)
@@ -189,6 +200,10 @@ class ModelBuilder:
                     f"{b.kind} element {int(b.element_ids[r[0]])} uses node {int(b.nodes[tuple(r)])}, which is not defined"
                 )
             codes_per_block.append(6 * ni[:, b.dof_node] + b.dof_comp[None, :])
+        return codes_per_block
+
+    def _numbering(self, ids, xyz, codes_per_block):
+        """Raw DOFs (used by an element or a rigid link), the free ones and the constraint map T."""
         used = [c.ravel() for c in codes_per_block]
         idx = {int(v): i for i, v in enumerate(ids)}
         for link in self.links:
@@ -203,8 +218,10 @@ class ModelBuilder:
                     raise InputError(f"constraint on node {int(nid)}, which does not exist")
                 fixed.extend(6 * idx[int(nid)] + comps)
         free, T = transformation(raw, ids, xyz, np.asarray(fixed, dtype=np.int64), self.links)
+        return raw, free, T
 
-        # element table
+    def _element_table(self) -> tuple[ElementTable, tuple]:
+        """The element table and the substructure names (in order of first appearance)."""
         all_ids = np.concatenate([b.element_ids for b in self.blocks])
         kinds = np.concatenate([np.full(b.n_elem, b.kind, dtype=object) for b in self.blocks])
         groups = np.concatenate([b.group for b in self.blocks])
@@ -217,8 +234,10 @@ class ModelBuilder:
             u, c = np.unique(kid, return_counts=True)
             if np.any(c > 1):
                 raise InputError(f"{kind} element {int(u[c > 1][0])} is defined twice")
-        table = ElementTable(all_ids, kinds, elem_sub, nodes)
+        return ElementTable(all_ids, kinds, elem_sub, nodes), subs
 
+    def _pieces(self, raw, codes_per_block, elem_sub, subs, T):
+        """The K and M pieces, the element properties per substructure, and the projector used."""
         # pieces: (substructure, kind, piece name) -> stacks (raw DOF indices); pieces built from the
         # same elements share one sparsity pattern (computed once, see _Projector)
         offsets = np.cumsum([0] + [b.n_elem for b in self.blocks])
@@ -251,28 +270,7 @@ class ModelBuilder:
                 out.append(Piece(f"{subs[s]}/{kind}/{pname}", s, projector(origin, st), st))
             return tuple(out)
 
-        k_pieces, m_pieces = make(k_groups), make(m_groups)
-
-        if autospc:
-            dk = np.zeros(T.shape[1])
-            for p in k_pieces + m_pieces:
-                dk += projector.abs_diagonal(p.matrix)
-            keep = np.nonzero(dk > 0)[0]
-            if keep.size < T.shape[1]:
-                labels = np.column_stack([ids[raw[free] // 6], raw[free] % 6 + 1])
-                dropped = labels[dk <= 0]
-                log.info("AUTOSPC: %d DOF without stiffness or mass removed (first: node %d C%d)",
-                         len(dropped), dropped[0, 0], dropped[0, 1])
-                T = T[:, keep].tocsr()
-                free = free[keep]
-                k_pieces = tuple(Piece(p.name, p.substructure, p.matrix[keep][:, keep].tocsr(), p.stack)
-                                 for p in k_pieces)
-                m_pieces = tuple(Piece(p.name, p.substructure, p.matrix[keep][:, keep].tocsr(), p.stack)
-                                 for p in m_pieces)
-        dofmap = DofMap(ids, xyz, raw, free, sp.csr_matrix(T))
-
-        params, terms = self._parameters(parameters, subs, k_pieces, m_pieces, props)
-        return Model(dofmap, k_pieces, m_pieces, tuple(params), tuple(terms), subs, table, self.name)
+        return make(k_groups), make(m_groups), props, projector
 
     @staticmethod
     def factor_specs(subs, k_pieces, m_pieces) -> list[ParameterSpec]:
@@ -433,3 +431,21 @@ class _Projector:
                 out[pat["diag_row"]] = np.abs(a.data[pat["diag"]])
                 return out
         return np.abs(a.diagonal())
+
+
+def _autospc(ids, raw, free, T, k_pieces, m_pieces, projector):
+    """Drop the free DOFs that carry neither stiffness nor mass (as Nastran's AUTOSPC)."""
+    dk = np.zeros(T.shape[1])
+    for p in k_pieces + m_pieces:
+        dk += projector.abs_diagonal(p.matrix)
+    keep = np.nonzero(dk > 0)[0]
+    if keep.size < T.shape[1]:
+        labels = np.column_stack([ids[raw[free] // 6], raw[free] % 6 + 1])
+        dropped = labels[dk <= 0]
+        log.info("AUTOSPC: %d DOF without stiffness or mass removed (first: node %d C%d)",
+                 len(dropped), dropped[0, 0], dropped[0, 1])
+        T = T[:, keep].tocsr()
+        free = free[keep]
+        k_pieces = tuple(Piece(p.name, p.substructure, p.matrix[keep][:, keep].tocsr(), p.stack) for p in k_pieces)
+        m_pieces = tuple(Piece(p.name, p.substructure, p.matrix[keep][:, keep].tocsr(), p.stack) for p in m_pieces)
+    return T, free, k_pieces, m_pieces
