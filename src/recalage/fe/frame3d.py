@@ -142,47 +142,9 @@ def frame3d(
             phi_z = np.where(G * A > 0, 12 * E * Iy / (G * kz * A * L**2), 0.0)  # bending in x-z (about y)
     else:
         phi_y = phi_z = np.zeros(n)
-    # local DOF order per node: u v w thx thy thz
-    ka = np.zeros((n, 12, 12))
-    kt = np.zeros((n, 12, 12))
-    kb = np.zeros((n, 12, 12))
-    a = E * A / L
-    for i, j, s in ((0, 0, 1), (6, 6, 1), (0, 6, -1), (6, 0, -1)):
-        ka[:, i, j] = s * a
-    t = G * J / L
-    for i, j, s in ((3, 3, 1), (9, 9, 1), (3, 9, -1), (9, 3, -1)):
-        kt[:, i, j] = s * t
-    # plane x-y: v and thz (thz = dv/dx)
-    iy_ = [1, 5, 7, 11]
-    kb[np.ix_(np.arange(n), iy_, iy_)] = _bending(n, L, E * Iz, phi_y)
-    # plane x-z: w and thy, with thy = -dw/dx
-    iz_ = [2, 4, 8, 10]
-    kz_ = _bending(n, L, E * Iy, phi_z)
-    sz = np.array([1, -1, 1, -1], float)
-    kb[np.ix_(np.arange(n), iz_, iz_)] = kz_ * sz[None, :, None] * sz[None, None, :]
-    mu = rho * A + nsm
-    mt = np.zeros((n, 12, 12))
-    if lumped:
-        for i in (0, 1, 2, 6, 7, 8):
-            mt[:, i, i] = mu * L / 2
-        for i in (3, 9):
-            mt[:, i, i] = rho * (Iy + Iz) * L / 2
-    else:
-        for i, j, c in ((0, 0, 2), (6, 6, 2), (0, 6, 1), (6, 0, 1)):
-            mt[:, i, j] = c * mu * L / 6
-        Ip = rho * (Iy + Iz)
-        for i, j, c in ((3, 3, 2), (9, 9, 2), (3, 9, 1), (9, 3, 1)):
-            mt[:, i, j] = c * Ip * L / 6
-        mt[np.ix_(np.arange(n), iy_, iy_)] = _bending_mass(n, L, mu)
-        mt[np.ix_(np.arange(n), iz_, iz_)] = _bending_mass(n, L, mu) * sz[None, :, None] * sz[None, None, :]
+    ka, kt, kb = _local_stiffness(L, E, G, A, Iy, Iz, J, phi_y, phi_z)
     with_rotary = timoshenko if rotary_inertia is None else bool(rotary_inertia)
-    if with_rotary:
-        if lumped:
-            for i, rI in ((4, rho * Iy), (10, rho * Iy), (5, rho * Iz), (11, rho * Iz)):
-                mt[:, i, i] += rI * L / 2
-        else:
-            mt[np.ix_(np.arange(n), iy_, iy_)] += _rotary_mass(n, L, rho * Iz)
-            mt[np.ix_(np.arange(n), iz_, iz_)] += _rotary_mass(n, L, rho * Iy) * sz[None, :, None] * sz[None, None, :]
+    mt = _local_mass(L, rho, A, nsm, Iy, Iz, lumped=lumped, rotary=with_rotary)
     # to basic coordinates: T = blockdiag(R, R, R, R); k_basic = T^T k T
     T = np.zeros((n, 12, 12))
     for b in range(4):
@@ -200,3 +162,56 @@ def frame3d(
         group=np.asarray(group, dtype=object),
         properties={"E": E, "rho": rho},
     )
+
+
+#: local DOF order per node: u v w thx thy thz; bending in x-y uses (v, thz), in x-z (w, thy)
+_IY = [1, 5, 7, 11]
+_IZ = [2, 4, 8, 10]
+_SZ = np.array([1, -1, 1, -1], float)   # thy = -dw/dx
+
+
+def _local_stiffness(L, E, G, A, Iy, Iz, J, phi_y, phi_z):
+    """Axial, torsion and bending stiffness stacks in local coordinates, each (n, 12, 12)."""
+    n = L.shape[0]
+    ka = np.zeros((n, 12, 12))
+    kt = np.zeros((n, 12, 12))
+    kb = np.zeros((n, 12, 12))
+    a = E * A / L
+    for i, j, s in ((0, 0, 1), (6, 6, 1), (0, 6, -1), (6, 0, -1)):
+        ka[:, i, j] = s * a
+    t = G * J / L
+    for i, j, s in ((3, 3, 1), (9, 9, 1), (3, 9, -1), (9, 3, -1)):
+        kt[:, i, j] = s * t
+    kb[np.ix_(np.arange(n), _IY, _IY)] = _bending(n, L, E * Iz, phi_y)
+    kz_ = _bending(n, L, E * Iy, phi_z)
+    kb[np.ix_(np.arange(n), _IZ, _IZ)] = kz_ * _SZ[None, :, None] * _SZ[None, None, :]
+    return ka, kt, kb
+
+
+def _local_mass(L, rho, A, nsm, Iy, Iz, *, lumped: bool, rotary: bool):
+    """Mass stack in local coordinates, (n, 12, 12): translation, torsion, optional rotary inertia."""
+    n = L.shape[0]
+    iy_, iz_, sz = _IY, _IZ, _SZ
+    mu = rho * A + nsm
+    mt = np.zeros((n, 12, 12))
+    if lumped:
+        for i in (0, 1, 2, 6, 7, 8):
+            mt[:, i, i] = mu * L / 2
+        for i in (3, 9):
+            mt[:, i, i] = rho * (Iy + Iz) * L / 2
+    else:
+        for i, j, c in ((0, 0, 2), (6, 6, 2), (0, 6, 1), (6, 0, 1)):
+            mt[:, i, j] = c * mu * L / 6
+        Ip = rho * (Iy + Iz)
+        for i, j, c in ((3, 3, 2), (9, 9, 2), (3, 9, 1), (9, 3, 1)):
+            mt[:, i, j] = c * Ip * L / 6
+        mt[np.ix_(np.arange(n), iy_, iy_)] = _bending_mass(n, L, mu)
+        mt[np.ix_(np.arange(n), iz_, iz_)] = _bending_mass(n, L, mu) * sz[None, :, None] * sz[None, None, :]
+    if rotary:
+        if lumped:
+            for i, rI in ((4, rho * Iy), (10, rho * Iy), (5, rho * Iz), (11, rho * Iz)):
+                mt[:, i, i] += rI * L / 2
+        else:
+            mt[np.ix_(np.arange(n), iy_, iy_)] += _rotary_mass(n, L, rho * Iz)
+            mt[np.ix_(np.arange(n), iz_, iz_)] += _rotary_mass(n, L, rho * Iy) * sz[None, :, None] * sz[None, None, :]
+    return mt
