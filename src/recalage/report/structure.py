@@ -177,34 +177,50 @@ def error_map_figure(g: Geometry, element_share: np.ndarray, *, title: str, view
     norm = LogNorm(vmin=top * 1e-3, vmax=top)
     cmap = "inferno_r"
     sm = ScalarMappable(norm=norm, cmap=cmap)
-    dims = plane_of(g)
-    if dims is not None:
+
+    def colours(elements):
+        return sm.to_rgba(np.clip(s[elements], top * 1e-3, top))
+
+    def draw2d(ax, dims):
         from matplotlib.collections import LineCollection, PolyCollection
 
-        fig, _ = new_figure(8.0, 3.6, none=True)
-        ax = _axes2d(fig, 1, 0, g, dims, title="in its plane")
         if g.polygons:
-            fc = sm.to_rgba(np.clip(s[g.poly_elements], top * 1e-3, top))
+            fc = colours(g.poly_elements)
             ax.add_collection(PolyCollection([g.coords[p][:, dims] for p in g.polygons], facecolors=fc,
                                              edgecolors=fc, linewidths=0.1))
         if g.lines.size:
-            lc = sm.to_rgba(np.clip(s[g.line_elements], top * 1e-3, top))
-            ax.add_collection(LineCollection(g.coords[g.lines][:, :, dims], colors=lc, linewidths=6.0))
-        fig.colorbar(sm, ax=ax, label="element share of the CRE [%] (log)")
-        fig.suptitle(title, fontsize=10)
-        return fig
-    n = len(views)
-    fig, _ = new_figure(4.2 * n + 1.0, 4.4, none=True)
-    for i, v in enumerate(views):
-        ax = _axes3d(fig, n, i, g, v)
+            ax.add_collection(LineCollection(g.coords[g.lines][:, :, dims], colors=colours(g.line_elements),
+                                             linewidths=6.0))
+
+    def draw3d(ax):
         if g.polygons:
-            fc = sm.to_rgba(np.clip(s[g.poly_elements], top * 1e-3, top))
+            fc = colours(g.poly_elements)
             ax.add_collection3d(Poly3DCollection([g.coords[p] for p in g.polygons], facecolors=fc,
                                                  edgecolors=fc, linewidths=0.1))
         if g.lines.size:
-            lc = sm.to_rgba(np.clip(s[g.line_elements], top * 1e-3, top))
-            ax.add_collection3d(Line3DCollection(g.coords[g.lines], colors=lc, linewidths=3.0))
-    fig.colorbar(sm, ax=fig.axes, shrink=0.7, label="element share of the CRE [%] (log)")
+            ax.add_collection3d(Line3DCollection(g.coords[g.lines], colors=colours(g.line_elements), linewidths=3.0))
+
+    label = "element share of the CRE [%] (log)"
+    return _plane_or_views(g, views, sm, draw2d, draw3d, title=title, label=label, label3d=label,
+                           size3d=(4.2, 4.4), title2d="in its plane")
+
+
+def _plane_or_views(g: Geometry, views, sm, draw2d, draw3d, *, title: str, label: str, label3d: str,
+                    size3d: tuple, title2d: str = ""):
+    """The figure skeleton of a coloured structure: one 2-D axis for a planar model (``draw2d(ax,
+    dims)``), else one 3-D axis per view (``draw3d(ax)``), a colour bar of ``sm`` and the title."""
+    dims = plane_of(g)
+    if dims is not None:
+        fig, _ = new_figure(8.0, 3.6, none=True)
+        ax = _axes2d(fig, 1, 0, g, dims, title=title2d)
+        draw2d(ax, dims)
+        fig.colorbar(sm, ax=ax, label=label)
+    else:
+        n = len(views)
+        fig, _ = new_figure(size3d[0] * n + 1.0, size3d[1], none=True)
+        for i, v in enumerate(views):
+            draw3d(_axes3d(fig, n, i, g, v))
+        fig.colorbar(sm, ax=fig.axes, shrink=0.7, label=label3d)
     fig.suptitle(title, fontsize=10)
     return fig
 
@@ -233,40 +249,32 @@ def sensor_map_figure(g: Geometry, nodes, values, *, flagged: dict, labels, titl
     sm = ScalarMappable(norm=norm, cmap="viridis")
     order = np.argsort(v)  # the worst drawn last, on top
     order = order[ok[order]]
-    dims = plane_of(g)
-    if dims is not None:
-        fig, _ = new_figure(8.0, 3.6, none=True)
-        ax = _axes2d(fig, 1, 0, g, dims)
+    colours = sm.to_rgba(np.maximum(v[order], norm.vmin))
+
+    def draw2d(ax, dims):
         _wire2d(ax, g, dims)
         p = g.coords[rows[order]][:, dims]
-        ax.scatter(p[:, 0], p[:, 1], c=sm.to_rgba(np.maximum(v[order], norm.vmin)), s=30, edgecolors="k",
-                   linewidths=0.3, zorder=3)
+        ax.scatter(p[:, 0], p[:, 1], c=colours, s=30, edgecolors="k", linewidths=0.3, zorder=3)
         for j in order:
             if str(labels[j]) in flagged:
                 q = g.coords[rows[j]][list(dims)]
                 ax.scatter([q[0]], [q[1]], s=120, facecolors="none", edgecolors=C_SEL, linewidths=1.4, zorder=4)
                 ax.annotate(f"{labels[j]}: {flagged[str(labels[j])]}", (q[0], q[1]), xytext=(6, 10),
                             textcoords="offset points", color=C_SEL, fontsize=7)
-        fig.colorbar(sm, ax=ax, label="channel misfit [-]")
-        fig.suptitle(title, fontsize=10)
-        return fig
-    n = len(views)
-    fig, _ = new_figure(4.6 * n + 1.0, 4.6, none=True)
-    for i, view in enumerate(views):
-        ax = _axes3d(fig, n, i, g, view)
+
+    def draw3d(ax):
         _wire(ax, g)
         p = g.coords[rows[order]]
-        ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=sm.to_rgba(np.maximum(v[order], norm.vmin)), s=14,
-                   depthshade=False, edgecolors="k", linewidths=0.2)
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=colours, s=14, depthshade=False, edgecolors="k", linewidths=0.2)
         for j in order:
             if str(labels[j]) in flagged:
                 q = g.coords[rows[j]]
                 ax.scatter([q[0]], [q[1]], [q[2]], s=60, facecolors="none", edgecolors=C_SEL, linewidths=1.2,
                            depthshade=False)
                 ax.text(q[0], q[1], q[2], f" {labels[j]}", color=C_SEL, fontsize=7)
-    fig.colorbar(sm, ax=fig.axes, shrink=0.7, label="channel misfit, fraction of the modes' energy norm [-]")
-    fig.suptitle(title, fontsize=10)
-    return fig
+
+    return _plane_or_views(g, views, sm, draw2d, draw3d, title=title, label="channel misfit [-]",
+                           label3d="channel misfit, fraction of the modes' energy norm [-]", size3d=(4.6, 4.6))
 
 
 def node_vectors(g: Geometry, sensors, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
