@@ -18,7 +18,7 @@ import sys
 
 #: keys whose values describe the run, not the result
 SKIP = {"elapsed", "elapsed_s", "wall_time", "wall_time_s", "time", "seconds", "started", "finished", "date",
-        "version", "recalage_version", "host", "python", "threads", "timings"}
+        "version", "recalage_version", "host", "python", "threads", "timings", "timings_s"}
 
 
 def compare(a, b, path="$", tol=1e-10, out=None, skipped=None):

@@ -4,7 +4,10 @@ The library reports progress through plain callbacks: ``step(text)`` for one lin
 basis built, an iteration started, a channel corrected), ``modes(done, total)`` as the per-mode
 solves of one evaluation finish, ``frequencies(done, total)`` as the frequency-line solves of one
 evaluation on FRF data finish, ``evaluation(n, J, best_xi_T)`` after each cost evaluation of a
-correction. :class:`ProgressHooks` carries the three; a bare callable is taken as ``step``.
+correction. :class:`ProgressHooks` carries them, and every ``progress`` argument takes one (each
+function calls the hook it has use for); a bare callable is the one hook that function calls:
+``step`` for the loop and the basis, the solves counter for a CRE problem, ``evaluation`` for a
+correction.
 Showing them (a bar on a terminal, plain lines in a log) is the command line's job
 (:mod:`recalage.cli.progress`).
 
@@ -60,3 +63,18 @@ class ProgressHooks:
     def on_evaluation(self, n: int, J: float, best_xi_T: float) -> None:
         if self.evaluation is not None:
             self.evaluation(n, J, best_xi_T)
+
+
+def modes_hook(progress, data=None) -> Callable[[int, int], None] | None:
+    """The per-solve callback of a ``progress`` argument: ProgressHooks' counter of the solves of
+    ``data`` (:meth:`ProgressHooks.solves`: per mode, or per frequency line), or the callable
+    ``progress(done, total)`` itself (:class:`recalage.cre.CREProblem` and its kin)."""
+    if isinstance(progress, ProgressHooks):
+        return progress.modes if data is None else progress.solves(data)
+    return progress
+
+
+def evaluation_hook(progress) -> Callable[[int, float, float], None] | None:
+    """The per-evaluation callback of a ``progress`` argument: ProgressHooks' ``evaluation``, or the
+    callable ``progress(n, J, best_xi_T)`` itself (:func:`recalage.updating.correct.correct`)."""
+    return progress.evaluation if isinstance(progress, ProgressHooks) else progress

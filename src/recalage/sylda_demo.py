@@ -136,23 +136,7 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
     say(f"noise floor (the truth on these data): xi_T = {floor:.3f} %")
     if full_check:
         t = time.perf_counter()
-        used = final_problem.data
-        full = CREProblem(model, used, cre, norms=final_problem.G, executor=executor, progress=hooks.modes)
-        c_start = check_reduction(red, used, model.values, settings=cre, norms=final_problem.G, tol=check_tol,
-                                  full_problem=full)
-        c_end = check_reduction(final_problem.model, used, res.values, settings=cre, norms=final_problem.G,
-                                tol=check_tol, full_problem=full)
-        checks = [("start", c_start), ("end", c_end)]
-        say(f"reduced vs full xi_T: start {c_start.xi_T_reduced:.4f} / {c_start.xi_T_full:.4f} % "
-            f"({100 * c_start.relative_error:.3f} %), end {c_end.xi_T_reduced:.4f} / {c_end.xi_T_full:.4f} % "
-            f"({100 * c_end.relative_error:.3f} %)")
-        if not c_end.passed:  # enrich at the final parameters (fields + responses to the corrected pieces)
-            names = sorted({n for it in res.iterations for n in it.corrected})
-            red_e, more = adapt_basis(final_problem.model, used, res.values, parameters=names or None,
-                                      settings=cre, norms=final_problem.G, tol=check_tol, max_rounds=2)
-            checks += [(f"end, enriched ({red_e.n_basis} vectors)", c) for c in more[1:]]
-            say(f"basis enriched at the end: {red_e.n_basis} vectors, reduced vs full "
-                f"{100 * more[-1].relative_error:.3f} %")
+        checks = _full_order_checks(model, red, res, cre, check_tol, executor, hooks)
         timings["full_checks"] = time.perf_counter() - t
     red = final_problem.model
     rounds = basis.rebuilds
@@ -182,22 +166,8 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
                                       "sensor_faults": {k: float(v) for k, v in planted["sensor_faults"].items()},
                                       "rotated_pairs": planted["rotated_pairs"]})
     summary["reference"] = {k: float(v) for k, v in reference.items()}
-    summary.update({
-        "n_elements": model.elements.n,
-        "n_substructures": len(model.substructures),
-        "n_parameters": len(model.parameters),
-        "n_cost_evaluations": n_eval,
-        "reduction": {"n_basis": red.n_basis, "families": red.families, "basis_sizes": bases,
-                      "rebuilds": rounds,
-                      "checks": [dict(c.to_dict(), at=name) for name, c in checks],
-                      "estimates": {"start": estimate_start.to_dict(), "end": estimate_end.to_dict(),
-                                    "what": "a-posteriori estimate of the reduced J's relative error "
-                                            "(residual of the reduced fields in the full equations, "
-                                            "conservative)"}},
-        "timings_s": timings,
-        "noise_floor": {**summary.get("noise_floor", {}), "xi_T": float(floor), "what": "xi_T of the planted truth on the same data (defective "
-                        "channels corrected as the sensor check did) and norms, reduced basis rebuilt there"},
-    })
+    summary.update(_reduction_summary(model, red, n_eval, bases, rounds, checks, (estimate_start, estimate_end),
+                                      timings, floor, summary.get("noise_floor", {})))
     from .report.export import strict_json
 
     summary_json = strict_json(summary, "result.json", indent=2)  # nothing written unless finite
@@ -211,6 +181,51 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
             o.publish()
         say(f"wrote {Path(out) / 'result.json'}")
     return summary
+
+
+def _full_order_checks(model, red, res, cre, check_tol, executor, hooks) -> list:
+    """The reduced against the full-order xi_T at the start and the end, [(name, ReductionCheck)];
+    when the end fails, the basis enriched at the final parameters (two rounds at most)."""
+    final_problem = res.problem
+    used = final_problem.data
+    full = CREProblem(model, used, cre, norms=final_problem.G, executor=executor, progress=hooks.modes)
+    c_start = check_reduction(red, used, model.values, settings=cre, norms=final_problem.G, tol=check_tol,
+                              full_problem=full)
+    c_end = check_reduction(final_problem.model, used, res.values, settings=cre, norms=final_problem.G,
+                            tol=check_tol, full_problem=full)
+    checks = [("start", c_start), ("end", c_end)]
+    hooks.say(f"reduced vs full xi_T: start {c_start.xi_T_reduced:.4f} / {c_start.xi_T_full:.4f} % "
+              f"({100 * c_start.relative_error:.3f} %), end {c_end.xi_T_reduced:.4f} / {c_end.xi_T_full:.4f} % "
+              f"({100 * c_end.relative_error:.3f} %)")
+    if not c_end.passed:  # enrich at the final parameters (fields + responses to the corrected pieces)
+        names = sorted({n for it in res.iterations for n in it.corrected})
+        red_e, more = adapt_basis(final_problem.model, used, res.values, parameters=names or None,
+                                  settings=cre, norms=final_problem.G, tol=check_tol, max_rounds=2)
+        checks += [(f"end, enriched ({red_e.n_basis} vectors)", c) for c in more[1:]]
+        hooks.say(f"basis enriched at the end: {red_e.n_basis} vectors, reduced vs full "
+                  f"{100 * more[-1].relative_error:.3f} %")
+    return checks
+
+
+def _reduction_summary(model, red, n_eval, bases, rounds, checks, estimates, timings, floor, noise_floor) -> dict:
+    """The SYLDA demo's keys of result.json beyond the beam's: sizes, the reduction, timings, floor."""
+    estimate_start, estimate_end = estimates
+    return {
+        "n_elements": model.elements.n,
+        "n_substructures": len(model.substructures),
+        "n_parameters": len(model.parameters),
+        "n_cost_evaluations": n_eval,
+        "reduction": {"n_basis": red.n_basis, "families": red.families, "basis_sizes": bases,
+                      "rebuilds": rounds,
+                      "checks": [dict(c.to_dict(), at=name) for name, c in checks],
+                      "estimates": {"start": estimate_start.to_dict(), "end": estimate_end.to_dict(),
+                                    "what": "a-posteriori estimate of the reduced J's relative error "
+                                            "(residual of the reduced fields in the full equations, "
+                                            "conservative)"}},
+        "timings_s": timings,
+        "noise_floor": {**noise_floor, "xi_T": float(floor), "what": "xi_T of the planted truth on the same data "
+                        "(defective channels corrected as the sensor check did) and norms, reduced basis rebuilt there"},
+    }
 
 
 def main(argv=None) -> int:  # pragma: no cover - convenience entry point

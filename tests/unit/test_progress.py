@@ -87,3 +87,26 @@ def test_frf_solves_are_counted_as_frequency_lines(capsys):
     assert main(["sensors", "example:beam-frf"]) == 0
     err = capsys.readouterr().err.splitlines()
     assert any(l.startswith("frequency lines: ") for l in err) and not any(l.startswith("per-mode") for l in err)
+
+
+def test_every_progress_argument_takes_the_hooks():
+    """CREProblem, ForcedCREProblem and correct() take ProgressHooks (each calls the hook it has use
+    for) as well as their bare callable."""
+    from recalage.cre import CREProblem
+    from recalage.examples.registry import beam_case
+    from recalage.progress import ProgressHooks
+    from recalage.updating.correct import correct
+
+    ex = beam_case("paper")
+    modes, evals, steps = [], [], []
+    hooks = ProgressHooks(step=steps.append, modes=lambda d, t: modes.append((d, t)),
+                          evaluation=lambda n, J, x: evals.append(n))
+    p = CREProblem(ex.model, ex.data, progress=hooks)
+    p.evaluate()
+    n = ex.data.n_modes
+    assert modes == [(k, n) for k in range(1, n + 1)]
+    correct(CREProblem(ex.model, ex.data), ["E_7"], max_iterations=2, progress=hooks)
+    assert evals and evals == list(range(1, len(evals) + 1)) and steps == []
+    bare = []
+    CREProblem(ex.model, ex.data, progress=lambda d, t: bare.append(d)).evaluate()
+    assert bare == list(range(1, n + 1))

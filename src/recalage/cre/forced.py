@@ -34,6 +34,7 @@ from ..executors import run_all
 from ..fe.linalg import DENSE_LIMIT, factorize, factorize_complex, single_thread_blas, symmetric_scaling
 from ..measurement.frf_data import FRFData
 from ..model.model import Model
+from ..progress import modes_hook
 from . import formulas
 from .norms import measurement_norms
 from .problem import CostResult, CREResult
@@ -421,7 +422,7 @@ class ForcedCREProblem:
         self.data = data
         self.settings = settings or CRESettings()
         self.executor = executor
-        self.progress = progress
+        self.progress = modes_hook(progress, data)
         dm = model.dofmap
         self.Pi = data.sensors.observation(dm)
         self.PiF = data.excitations.observation(dm).tocsr()

@@ -14,6 +14,7 @@ from ..executors import run_all
 from ..fe.eigen import modes
 from ..measurement.modal_data import ModalData
 from ..model.model import Model
+from ..progress import modes_hook
 from . import formulas
 from .checks import check_energies, check_parameters
 from .norms import measurement_norms
@@ -192,8 +193,8 @@ class CREProblem:
         User norm (with ``settings.norm == "user"``) or precomputed norms.
     executor : concurrent.futures.Executor, optional
         Runs the per-mode solves (sequential by default).
-    progress : callable, optional
-        ``progress(done, total)`` as each mode's solve finishes.
+    progress : ProgressHooks or callable, optional
+        ``progress(done, total)`` (or the hooks' ``modes``) as each mode's solve finishes.
 
     Examples
     --------
@@ -217,7 +218,7 @@ class CREProblem:
         self.data = data
         self.settings = settings or CRESettings()
         self.executor = executor
-        self.progress = progress
+        self.progress = modes_hook(progress, data)
         check_parameters(model)
         self.Pi = data.sensors.observation(model.dofmap)
         with np.errstate(over="ignore", under="ignore"):

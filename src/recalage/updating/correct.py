@@ -25,6 +25,7 @@ import scipy.optimize as so
 
 from ..cre.problem import CREProblem
 from ..errors import InputError
+from ..progress import evaluation_hook
 
 log = logging.getLogger(__name__)
 
@@ -137,9 +138,11 @@ def correct(problem: CREProblem, names, values=None, *, method: str = METHOD, ma
         Gauss-Newton: stop when a step changes x by less than ``xtol`` (1 + |x|) (the variables are
         log-parameters: 1e-8 is a relative change of 1e-8 of every parameter), or when the
         predicted and actual decrease of J are both below 1e-12 of J.
-    progress : callable, optional
-        ``progress(n_evaluations, J, best_xi_T)`` after each cost evaluation.
+    progress : ProgressHooks or callable, optional
+        ``progress(n_evaluations, J, best_xi_T)`` (or the hooks' ``evaluation``) after each cost
+        evaluation.
     """
+    progress = evaluation_hook(progress)
     if method not in METHODS:   # before any evaluation
         raise InputError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     model = problem.model
