@@ -21,8 +21,8 @@ from recalage.cli.main import main
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text()
 DECK = ROOT / "tests" / "data" / "nastran" / "beam_modes" / "beam_modes.dat"
-#: commands and Python blocks that run for minutes (28,000 DOF) or repeat a default-tier test
-#: (demo beam-frf: tests/e2e/test_beam_frf_demo.py): the slow tier
+#: commands and Python blocks that run for minutes (28,000 DOF) or near one (demo beam-frf, 46 s here,
+#: in the slow tier like tests/e2e/test_beam_frf_demo.py): the slow tier
 SLOW = ("demo sylda", "demo beam-frf", "sylda_example(28_000)", 'load_example("beam-frf")')
 
 
