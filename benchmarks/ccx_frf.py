@@ -163,7 +163,7 @@ def compare(workdir: str | None = None, *, damping: str = "structural", ns: int 
     f_ccx, h_ccx = parse_ssd(dat_text, outputs)
     fm_ccx = parse_frequencies(dat_text)
     # recalage
-    model = read_bdf(path, parameters="none").model
+    model = read_bdf(path, parameters=()).model
     model = with_loss_factors(model, ETA) if damping == "structural" else with_rayleigh(model, ALPHA, BETA)
     C, D = damping_matrices(model)
     K, M = model.stiffness(), model.mass()
