@@ -71,6 +71,16 @@ class UpdateSettings:
         max(xi_0, (1 + min_progress) xi_T).
     prune_threshold : float
         Fraction of J the corrections put back may be worth together (0.01: about 0.5 % of xi_T).
+    prune_level : float or None
+        Family-wise level of the statistical part of the significance step (default 0.05): of the
+        corrections left by ``prune_threshold``, those whose change from the initial value is
+        within the noise (|z| = |log(k / k_0)| / std below the Bonferroni critical value over the
+        free parameters of the candidate parts, 2.99 for the beam's 18; std from the sandwich
+        covariance with the noise level the floor uses) are put back too, the least significant
+        first (:func:`recalage.updating.support.correction_support`). The fraction of J is not a
+        statistic: without this, a second iteration that fitted the noise (after xi_T landed just
+        above the floor's band, 1 draw in 20) kept corrections of 2-3 std that lay outside their
+        95 % intervals. None: the fraction-of-J test alone. Not for FRF data (no noise model yet).
     widen_factor : float
         Factor on the localisation threshold when a correction stalls or hits a bound. When a
         correction gains less than ``min_progress`` or puts a parameter at a bound, delta is
@@ -104,6 +114,7 @@ class UpdateSettings:
     cumulative: bool = True
     prune: bool = True
     prune_threshold: float = 0.01
+    prune_level: float | None = 0.05
     widen_factor: float = 0.25
     max_widen: int = 4
     prune_curvature: str = "finite-differences"
@@ -136,6 +147,9 @@ def check_update_settings(s) -> None:
     check_number("min_progress", s.min_progress, 0.0, 1.0, hi_open=True, why="a fraction of xi_T")
     check_number("prune_threshold", s.prune_threshold, 0.0, 1.0, lo_open=True, hi_open=True,
                  why="a fraction of J")
+    if getattr(s, "prune_level", None) is not None:
+        check_number("prune_level", s.prune_level, 0.0, 1.0, lo_open=True, hi_open=True,
+                     why="a family-wise significance level")
     check_number("ftol", s.ftol, 0.0, 1.0, lo_open=True, hi_open=True)
     check_number("gtol", s.gtol, 0.0, 1.0, lo_open=True, hi_open=True)
 
@@ -458,7 +472,8 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
                                       "against the updated model handled " + ", ".join(
                                           "/".join(a.sensors) for a in rep2.actions))
     if s.prune and len(its) > 1:
-        step = _prune(problem, its, values, initial, dataclasses.replace(s, xi_0=xi_0), adapter, say)
+        step = _prune(problem, its, values, initial, dataclasses.replace(s, xi_0=xi_0), adapter, say, noise,
+                      len(_free_of(model, candidates, allowed)))
         if step is not None:
             problem, it = step
             its.append(it)
@@ -587,14 +602,17 @@ BOUND_MEANING = ("the data ask for more than the allowed range: a modelling erro
                  "bound set too tight")
 
 
-def _prune(problem, its, values, initial, s: UpdateSettings, adapter, say):
+def _prune(problem, its, values, initial, s: UpdateSettings, adapter, say, noise=None, n_family=None):
     """The final significance step of :func:`update`: (problem, Iteration) or None."""
+    from .stopping import _frf
+
     res = its[-1].result
     names = list(dict.fromkeys(n for it in its for n in it.corrected))
     if not names:
         return None
+    level = None if _frf(problem) else s.prune_level
     sup = correction_support(problem, names, values, initial, threshold=s.prune_threshold,
-                             curvature=s.prune_curvature)
+                             curvature=s.prune_curvature, noise=noise, level=level, n_family=n_family)
     k = its[-1].number + 1
     if not sup.dropped:
         say(f"significance: every correction is supported by the data ({len(names)} parameters)")
@@ -617,12 +635,19 @@ def _prune(problem, its, values, initial, s: UpdateSettings, adapter, say):
     if adapter is not None:
         problem = adapter.for_evaluation(problem, cor.values)
     new = problem.evaluate(cor.values, element_maps=False)
-    if new.xi_T > max(s.xi_0, res.xi_T * (1 + s.min_progress)):
+    # kept when xi_T stays near the target, or when J rose as the quadratic model predicted for
+    # corrections within the noise (the prediction is checked, not trusted: a rise beyond twice it
+    # means the quadratic model was wrong, and the corrections are kept)
+    rise_ok = sup.z is not None and cor.J_final - sup.J <= 2 * sup.delta_J_dropped + s.prune_threshold * sup.J
+    if new.xi_T > max(s.xi_0, res.xi_T * (1 + s.min_progress)) and not rise_ok:
         say(f"significance: xi_T would rise to {new.xi_T:.3f} %; the corrections are kept")
         return None
     say(f"iteration {k} (significance): xi_T = {new.xi_T:.3f} %")
     names_all = model.parameter_names
+    test = (f"< {100 * s.prune_threshold:g} %" if sup.z is None else
+            f"; each within the noise: |z| < {sup.z_critical:.2f}, family-wise level {s.prune_level:g} over "
+            f"{n_family} parameters, or the set worth < {100 * s.prune_threshold:g} % of J")
     why = (f"significance step: put back {', '.join(sup.dropped)} (together worth "
-           f"{100 * sup.delta_J_dropped / sup.J if sup.J > 0 else 0:.2g} % of J < {100 * s.prune_threshold:g} %), "
+           f"{100 * sup.delta_J_dropped / sup.J if sup.J > 0 else 0:.2g} % of J {test}), "
            f"corrected the other {len(kept)} again; xi_T {res.xi_T:.3f} -> {new.xi_T:.3f} %")
     return problem, Iteration(k, (), tuple(kept), dict(zip(names_all, cor.values)), new, None, cor, sup, reason=why)

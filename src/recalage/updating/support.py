@@ -18,6 +18,18 @@ quadratic model puts back, one at a time, the parameter whose return costs least
 set put back is worth less than ``threshold`` times J: those corrections are not supported by the
 data, and the parameters keep their initial values (:func:`recalage.updating.update`,
 ``UpdateSettings.prune``).
+
+That threshold is a fraction of J, not a statistic: a correction the noise alone explains can be
+worth more than 1 % of J (on the beam at 1 % noise, corrections of groups the noise made look
+wrong were kept at 2-3 standard deviations and fell outside their 95 % intervals). With a noise
+level (``noise``, ``level``), a second, statistical elimination follows on what is left: the
+sandwich covariance C of the corrected log-parameters (:mod:`recalage.updating.uncertainty`, the
+same noise the intervals use) gives each one's z = x / std; the parameter with the smallest |z|
+is put back while |z| is below the Bonferroni critical value of a family-wise ``level`` over the
+``n_family`` parameters that could have been selected, the others' x and C updated to first
+order (x_R' = x_R - B x_S, B = (H^-1)_RS ((H^-1)_SS)^-1). What is kept then differs from "no
+change" at that level, so a parameter that was not in error is kept in fewer than ``level`` of
+the noise draws, over all the parameters together.
 """
 
 from __future__ import annotations
@@ -52,6 +64,11 @@ class Support:
         False for the parameters the backward elimination puts back.
     delta_J_dropped : float
         Estimated rise of J when all of them go back together.
+    z : ndarray, shape (n,) or None
+        x / std of each parameter in the statistical elimination (at the step it was put back,
+        or at the end for those kept); None without a noise level.
+    z_critical : float or None
+        The Bonferroni critical value it was compared with.
     """
 
     names: tuple
@@ -61,22 +78,30 @@ class Support:
     threshold: float
     supported: np.ndarray
     delta_J_dropped: float = 0.0
+    z: np.ndarray | None = None
+    z_critical: float | None = None
 
     @property
     def dropped(self) -> list[str]:
         return [n for n, s in zip(self.names, self.supported) if not s]
 
     def to_dict(self) -> dict:
-        return {n: {"shift": float(x), "delta_J_over_J": float(d / self.J) if self.J > 0 else None,
-                    "supported": bool(s)}
-                for n, x, d, s in zip(self.names, self.shift, self.delta_J, self.supported)}
+        out = {n: {"shift": float(x), "delta_J_over_J": float(d / self.J) if self.J > 0 else None,
+                   "supported": bool(s)}
+               for n, x, d, s in zip(self.names, self.shift, self.delta_J, self.supported)}
+        if self.z is not None:
+            for n, z in zip(self.names, self.z):
+                out[n]["z"] = float(z) if np.isfinite(z) else None
+                out[n]["z_critical"] = float(self.z_critical)
+        return out
 
 
 CURVATURES = ("gauss-newton", "finite-differences")
 
 
 def correction_support(problem: CREProblem, names, values, initial, *, threshold: float = 0.01,
-                       step: float = 1e-3, curvature: str = "finite-differences") -> Support:
+                       step: float = 1e-3, curvature: str = "finite-differences", noise=None,
+                       level: float | None = None, n_family: int | None = None) -> Support:
     """Test the corrections of ``names`` (now at ``values``, started from ``initial``).
 
     Parameters
@@ -100,6 +125,15 @@ def correction_support(problem: CREProblem, names, values, initial, *, threshold
         neglects the second-order residual terms (J is not zero at the optimum): on SYLDA at 28k
         DOF it put back the planted ACU beam (worth about 0.3 % of J alone, near the threshold)
         where the finite-difference Hessian keeps it, so it is not the default.
+    noise : NoiseModel, optional
+        Noise level of the statistical elimination (default: the data's ``std``, else estimated
+        from the residuals at ``values``, :func:`recalage.cre.noise.resolve_noise`).
+    level : float, optional
+        Family-wise level of the statistical elimination (e.g. 0.05); None: no statistical
+        elimination (the fraction-of-J test alone).
+    n_family : int, optional
+        Parameters the test is corrected for (Bonferroni): those that could have been selected
+        (default: ``len(names)``).
     """
     if curvature not in CURVATURES:
         raise InputError(f"curvature must be one of {', '.join(CURVATURES)}, not {curvature!r}")
@@ -132,13 +166,82 @@ def correction_support(problem: CREProblem, names, values, initial, *, threshold
     with np.errstate(divide="ignore", invalid="ignore"):
         dJ = np.where(diag > 0, 0.5 * x**2 / diag, 0.0)
     dropped, worth = backward_elimination(inv, x, threshold * c.J)
+    z = zc = None
+    if level is not None and len(dropped) < n:
+        from ..cre.noise import resolve_noise
+        from .uncertainty import gradient_sensitivity
+
+        nm = resolve_noise(problem, v, noise, n_parameters=n)
+        ME = scale[:, None] * gradient_sensitivity(problem, list(names), v, nm)   # d(grad_x J)/d zeta
+        C = inv @ (ME @ ME.T) @ inv
+        held = [i for i in range(n) if _at_a_bound(model, idx[i], v[idx[i]])]  # no quadratic model there
+        zc = z_critical(level, max(int(n_family or n), n))
+        dropped, z = wald_elimination(inv, C, x, dropped, zc, keep=held)
+        worth = set_worth(inv, x, dropped)
     ok = np.ones(n, dtype=bool)
     ok[dropped] = False
     log.info("support of the corrections (%s curvature): %s; put back %s (worth %.3g J)", curvature,
              {nm: f"{d / c.J:.3g}" for nm, d in zip(names, dJ)}, [names[i] for i in dropped],
              worth / c.J if c.J > 0 else 0.0)
     return Support(tuple(model.parameters[i].name for i in idx), x, dJ, float(c.J), float(threshold), ok,
-                   float(worth))
+                   float(worth), z, None if zc is None else float(zc))
+
+
+def _at_a_bound(model, i, k, rtol: float = 1e-6) -> bool:
+    p = model.parameters[i]
+    return any(np.isfinite(b) and abs(k - b) <= rtol * max(abs(b), abs(k), 1e-300) for b in (p.lower, p.upper))
+
+
+def z_critical(level: float, n: int) -> float:
+    """Two-sided Bonferroni critical value: |z| above it for one of ``n`` parameters with
+    probability ``level`` at most, when none of them is in error.
+
+    >>> round(z_critical(0.05, 18), 2)
+    2.99
+    """
+    from scipy.stats import norm
+
+    return float(norm.isf(level / (2 * max(int(n), 1))))
+
+
+def wald_elimination(Hinv: np.ndarray, C: np.ndarray, x: np.ndarray, start, zc: float, keep=()) -> tuple:
+    """Backward elimination on z = x / std: from the set ``start`` already put back, put back one
+    at a time the parameter with the smallest |z| while |z| < ``zc``, the others' x and covariance
+    updated to first order for the parameters put back (x_R' = x_R - B x_S, B = (H^-1)_RS
+    ((H^-1)_SS)^-1, Cov = [I, -B] C [I, -B]^T). ``keep``: indices never put back.
+
+    Returns (indices put back, z of shape (n,): each one's z when it was put back, the kept ones'
+    at the end)."""
+    n = x.shape[0]
+    S = list(start)
+    zs = np.full(n, np.nan)
+
+    def current(S):
+        R = [i for i in range(n) if i not in S]
+        if not S:
+            return R, x[R], C[np.ix_(R, R)]
+        B = Hinv[np.ix_(R, S)] @ np.linalg.pinv(Hinv[np.ix_(S, S)])
+        T = np.zeros((len(R), n))
+        T[np.arange(len(R)), R] = 1.0
+        T[:, S] = -B
+        return R, T @ x, T @ C @ T.T
+
+    while True:
+        R, xr, Cr = current(S)
+        if not R:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zr = xr / np.sqrt(np.clip(np.diag(Cr), 0, None))
+        zr = np.where(np.isnan(zr), 0.0, zr)
+        zs[R] = zr
+        free = [t for t, i in enumerate(R) if i not in set(keep)]
+        if not free:
+            break
+        t = min(free, key=lambda t: abs(zr[t]))
+        if abs(zr[t]) >= zc:
+            break
+        S.append(R[t])
+    return S, zs
 
 
 def _fd_hessian(problem, v, idx, k, logscale, scale, step) -> np.ndarray:
