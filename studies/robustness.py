@@ -6,12 +6,14 @@ prints one table, one row per case family:
 
 - **channels**: runs whose defective channels were found exactly (no more, no fewer);
 - **planted in**: planted parameters (those whose initial value differs from the truth's) inside
-  their 95 % interval (``UpdateResult.uncertainty``) after the update; without intervals (before
-  the uncertainty module is available), within ``tol`` of the truth (relative);
-- **unplanted out**: corrections of parameters that were not planted that lie outside their
-  interval (without intervals: more than ``tol`` away from the truth);
-- **xi_T / floor**: median over runs of the final xi_T over the noise floor (``UpdateResult.noise_floor``
-  when available, otherwise the xi_T of the truth itself on the same, sensor-handled data: an oracle).
+  their 95 % interval (``UpdateResult.uncertainty``) after the update; a planted parameter left
+  uncorrected, or at a bound, is a miss;
+- **unplanted out**: corrections of parameters that were not planted whose 95 % interval does not
+  contain the truth;
+- **xi_T / floor**: median over runs of the final xi_T over the noise floor (``UpdateResult.noise_floor``),
+  and the runs whose final xi_T is at or below the top of the floor's 90 % band.
+
+The totals give the rates with their 95 % Clopper-Pearson intervals.
 
 Cases (beam: the paper's cantilever, 180 DOF, 23 channels, 5 modes):
 ``paper`` (+10 % stiffness in group 7, sensor 10 gain 1.5, 1 % peak noise), ``single`` (the same
@@ -66,6 +68,7 @@ class Run:
     stop: str
     seconds: float
     notes: list = field(default_factory=list)
+    floor_high: float = float("nan")
 
 
 def _rel(a, b):
@@ -74,35 +77,42 @@ def _rel(a, b):
 
 def score(case: str, seed: int, res, truth_values: dict, planted_sensors, problem_after_check, tol: float,
           seconds: float) -> Run:
-    """Compare an UpdateResult with what the case planted."""
+    """Compare an UpdateResult with what the case planted.
+
+    A planted parameter counts as recovered when its 95 % interval (``UpdateResult.uncertainty``)
+    contains the truth; one the procedure did not correct, or ended at a bound (no interval), is
+    a miss. An unplanted parameter that was corrected counts against the procedure when its
+    interval does not contain the truth (its initial value). Only without any uncertainty object
+    (older results) does ``tol`` (relative error) stand in for the intervals.
+    """
     model = res.problem.model
     init = res.initial.parameters
     final = res.final.parameters
     planted = [n for n, v in truth_values.items() if not math.isclose(init[n], v, rel_tol=1e-12)]
     unc = getattr(res, "uncertainty", None)
-    iv = None
-    if unc is not None:
-        try:
-            iv = unc.to_dict()
-        except Exception:  # noqa: BLE001 - an uncertainty object without intervals: fall back
-            iv = None
+    iv = None if unc is None else unc.to_dict()
+    corrected = set(res.parameters)
     notes = []
 
     def inside(name):
-        v, t = final[name], truth_values[name]
-        if iv is not None and name in iv:
-            return iv[name]["low"] <= t <= iv[name]["high"]
-        return _rel(v, t) <= tol
+        t = truth_values[name]
+        if iv is None:
+            return _rel(final[name], t) <= tol
+        if name not in iv or name not in corrected:
+            return False
+        lo, hi = iv[name]["low"], iv[name]["high"]
+        return lo is not None and lo <= t <= hi
 
     pin = 0
     for n in planted:
         ok = inside(n)
         pin += ok
         if not ok:
-            notes.append(f"{n} {final[n] / truth_values[n] - 1:+.1%}")
-    corrected = set(res.parameters)
+            why = "not corrected" if n not in corrected else (
+                "at a bound" if iv is not None and iv.get(n, {}).get("low") is None else "truth outside")
+            notes.append(f"{n} {final[n] / truth_values[n] - 1:+.1%} ({why})")
     uout = 0
-    for n in corrected:
+    for n in sorted(corrected):
         if n in planted:
             continue
         if not inside(n):
@@ -113,14 +123,15 @@ def score(case: str, seed: int, res, truth_values: dict, planted_sensors, proble
     if not exact:
         notes.append(f"channels {found}")
     nf = getattr(res, "noise_floor", None)
+    high = float("nan")
     if nf is not None and getattr(nf, "value", None) is not None:
-        floor, src = float(nf.value), str(getattr(nf, "source", "noise_floor"))
+        floor, src, high = float(nf.value), str(getattr(nf, "source", "noise_floor")), float(nf.high)
     else:
         v = model.values.copy()
         v[model.parameter_index(list(truth_values))] = list(truth_values.values())
         floor, src = problem_after_check.evaluate(v, n_model_modes=0, element_maps=False).xi_T, "oracle"
     return Run(case, seed, exact, pin, len(planted), uout, float(res.final.xi_T), float(floor), src,
-               iv is not None, res.stop_reason, seconds, notes)
+               iv is not None, res.stop_reason, seconds, notes, high)
 
 
 def settings_for(problem, truth_values, parameters=None, base: UpdateSettings | None = None) -> UpdateSettings:
@@ -239,27 +250,44 @@ def map_families(kinds, seeds, tol: float, executor, on_done=None, here: str | N
     return [r for rs in run_all(executor, family_runs, tasks, on_done=on_done) for r in rs]
 
 
+def _rate(k: int, n: int) -> str:
+    """k/n = p % (95 % Clopper-Pearson interval)."""
+    from coverage import binomial_interval  # noqa: PLC0415 - the sibling study
+
+    if n == 0:
+        return "-"
+    lo, hi = binomial_interval(k, n)
+    return f"{k}/{n} = {100 * k / n:.1f} % ({100 * lo:.1f}-{100 * hi:.1f} %)"
+
+
 def table(runs) -> str:
+    """One markdown table: a row per case, then the totals with their 95 % binomial intervals."""
     fams: dict[str, list[Run]] = {}
     for r in runs:
         fams.setdefault(r.case, []).append(r)
-    lines = ["| case | runs | channels exactly found | planted in interval | unplanted outside | "
-             "xi_T / floor (median) | floor | stop |",
+    lines = ["| case | runs | channels exactly found | planted inside their 95 % interval | unplanted outside "
+             "theirs | xi_T / floor (median) | xi_T within the floor's band | stop |",
              "|---|---|---|---|---|---|---|---|"]
-    tot = [0, 0, 0, 0, 0, 0]
     for name, rs in fams.items():
         ce = sum(r.channels_exact for r in rs)
         pin = sum(r.planted_in for r in rs)
         pn = sum(r.planted_n for r in rs)
         uo = sum(r.unplanted_out for r in rs)
         ratio = float(np.median([r.xi_T / r.floor if r.floor > 0 else np.nan for r in rs]))
+        band = sum(r.xi_T <= r.floor_high for r in rs)
         stops = ", ".join(f"{k} {v}" for k, v in sorted({s: sum(r.stop == s for r in rs) for s in
                                                          {r.stop for r in rs}}.items()))
-        iv = "interval" if all(r.interval_based for r in rs) else "rel. error"
-        lines.append(f"| {name} | {len(rs)} | {ce}/{len(rs)} | {pin}/{pn} ({iv}) | {uo} | {ratio:.2f} | "
-                     f"{rs[0].floor_source} | {stops} |")
-        tot = [tot[0] + len(rs), tot[1] + ce, tot[2] + pin, tot[3] + pn, tot[4] + uo, 0]
-    lines.append(f"| **all** | {tot[0]} | {tot[1]}/{tot[0]} | {tot[2]}/{tot[3]} | {tot[4]} | | | |")
+        iv = "" if all(r.interval_based for r in rs) else " (rel. error)"
+        lines.append(f"| {name} | {len(rs)} | {ce}/{len(rs)} | {pin}/{pn}{iv} | {uo} | {ratio:.2f} | "
+                     f"{band}/{len(rs)} | {stops} |")
+    n = len(runs)
+    ce = sum(r.channels_exact for r in runs)
+    pin = sum(r.planted_in for r in runs)
+    pn = sum(r.planted_n for r in runs)
+    uo = sum(r.unplanted_out for r in runs)
+    band = sum(r.xi_T <= r.floor_high for r in runs)
+    lines.append(f"| **all** | {n} | {_rate(ce, n)} | {_rate(pin, pn)} | {uo} | "
+                 f"{float(np.median([r.xi_T / r.floor for r in runs if r.floor > 0])):.2f} | {band}/{n} | |")
     return "\n".join(lines)
 
 

@@ -151,32 +151,32 @@ def test_update_fills_floor_and_uncertainty():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="known, open in issue 12: with the loop's new defaults (cumulative, "
-                   "prune, widening) 39 of 46 intervals contain the truth over these 40 draws (84.8 %), below the "
-                   "85 % bound; 95.6 % was measured over 200 draws with the earlier defaults (docs/uncertainty.md)")
 def test_coverage_of_the_intervals_over_noise_draws():
-    """40 draws through the whole correction (noise estimated from each draw's data): of the
-    95 % intervals of E_7 and rho_7 at least 85 % contain the truth (the probability of fewer for
-    a true 95 % coverage is below 1 %), and the reported standard deviation of E_7 agrees with
-    the scatter of its estimates within [0.7, 1.4]."""
+    """40 draws of 1 % peak noise through the whole correction with the defaults (noise estimated
+    from each draw's data): at least 90 % of the 95 % intervals of the parameters the procedure
+    keeps contain the truth (E_7 in every draw, the others only where the significance step keeps
+    them), and the reported standard deviation of E_7 agrees with the scatter of its estimates
+    within [0.7, 1.4]. The 200-draw check is studies/coverage.py (docs/uncertainty.md)."""
     hits, n = 0, 0
-    e7, s7 = [], []
+    e7, s7, missed = [], [], []
     for s in range(40):
         data = beam_measurements(bad_sensor=None, seed=500 + s)
         res = update(CREProblem(beam_initial(), data), UpdateSettings(), check=False)
         u = res.uncertainty
-        for name, true in (("E_7", E_REF), ("rho_7", 2700.0)):
-            if name in u.names:
-                n += 1
-                hits += u.contains(name, true)
-        if "E_7" in u.names:
-            i = u.names.index("E_7")
-            e7.append(np.log(u.values[i]))
-            s7.append(u.log_std[i])
-    assert n >= 38   # E_7 in (nearly) every draw; rho_7 only where the significance step keeps it
-    assert hits >= 0.85 * n
+        assert "E_7" in u.names
+        for i, name in enumerate(u.names):
+            true = E_REF if name.startswith("E_") else 2700.0
+            n += 1
+            ok = u.contains(name, true)
+            hits += ok
+            if not ok:
+                missed.append(f"{500 + s}:{name}")
+        i = u.names.index("E_7")
+        e7.append(np.log(u.values[i]))
+        s7.append(u.log_std[i])
+    assert hits >= 0.90 * n, f"{hits} of {n} intervals hold the truth; missed {missed}"
     ratio = np.std(e7, ddof=1) / np.sqrt(np.mean(np.square(s7)))
-    assert 0.7 < ratio < 1.4
+    assert 0.7 < ratio < 1.4, ratio
 
 
 def test_procedure_reports_floor_and_intervals(tmp_path):
