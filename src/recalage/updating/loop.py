@@ -644,10 +644,10 @@ def _prune(problem, its, values, initial, s: UpdateSettings, adapter, say, noise
         return None
     say(f"iteration {k} (significance): xi_T = {new.xi_T:.3f} %")
     names_all = model.parameter_names
-    test = (f"< {100 * s.prune_threshold:g} %" if sup.z is None else
-            f"; each within the noise: |z| < {sup.z_critical:.2f}, family-wise level {s.prune_level:g} over "
-            f"{n_family} parameters, or the set worth < {100 * s.prune_threshold:g} % of J")
+    test = (f" < {100 * s.prune_threshold:g} %" if sup.z is None else
+            f": below {100 * s.prune_threshold:g} % of J, or each within the noise, |z| < {sup.z_critical:.2f} "
+            f"(family-wise level {s.prune_level:g} over {n_family} parameters)")
     why = (f"significance step: put back {', '.join(sup.dropped)} (together worth "
-           f"{100 * sup.delta_J_dropped / sup.J if sup.J > 0 else 0:.2g} % of J {test}), "
+           f"{100 * sup.delta_J_dropped / sup.J if sup.J > 0 else 0:.2g} % of J{test}), "
            f"corrected the other {len(kept)} again; xi_T {res.xi_T:.3f} -> {new.xi_T:.3f} %")
     return problem, Iteration(k, (), tuple(kept), dict(zip(names_all, cor.values)), new, None, cor, sup, reason=why)
