@@ -75,16 +75,27 @@ def _peak_noise(seed, level=0.01):
 
 
 def test_a_loop_that_widened_onto_noise_keeps_only_the_planted_correction():
-    # draw 1002: after group 7, xi_T is 0.112 %, just above the floor's band (0.108 %); the loop
-    # widens to groups 3, 4, 5, 8, 9 and fits the noise (xi_T 0.084 %). The fraction-of-J test
-    # alone kept E_4 -2.5 %, E_5 +4.5 %, rho_3 +1.7 % (all outside their 95 % intervals)
-    res = update(CREProblem(beam_initial(), _peak_noise(1002)), UpdateSettings())
-    assert res.sensors.defective == ["10"]
-    assert list(res.parameters) == ["E_7"]
-    assert res.uncertainty.contains("E_7", E_REF)
-    old = update(CREProblem(beam_initial(), _peak_noise(1002)), UpdateSettings(prune_level=None))
+    # draw 1002: after group 7, xi_T is 0.112 %, just above the floor's band (0.108 %); with the
+    # earlier defaults the loop widened to groups 3, 4, 5, 8, 9 and fitted the noise (xi_T 0.084 %),
+    # and the fraction-of-J test alone kept E_4 -2.5 %, E_5 +4.5 %, rho_3 +1.7 % (outside their
+    # 95 % intervals). Now the loop does not widen so near the floor (widen_level), and where it
+    # does (widen_level None) the statistical test (prune_level) puts the noise's corrections back
+    for s in (UpdateSettings(), UpdateSettings(widen_level=None)):
+        res = update(CREProblem(beam_initial(), _peak_noise(1002)), s)
+        assert res.sensors.defective == ["10"]
+        assert list(res.parameters) == ["E_7"]
+        assert res.uncertainty.contains("E_7", E_REF)
+    old = update(CREProblem(beam_initial(), _peak_noise(1002)), UpdateSettings(prune_level=None, widen_level=None))
     assert len(old.parameters) > 1 and any(not old.uncertainty.contains(n, old.initial.values[n])
                                            for n in old.parameters if n != "E_7")
+
+
+def test_no_widening_within_the_noise_reach():
+    # the same draw: the plateau after group 7 is within what noise alone gives; the reason says so
+    said = []
+    res = update(CREProblem(beam_initial(), _peak_noise(1002)), UpdateSettings(prune=False), progress=said.append)
+    assert any("not widened" in m for m in said)
+    assert res.stop_reason == "no progress" and list(res.parameters) == ["E_7", "rho_7"]
 
 
 def test_prune_level_is_checked():
@@ -92,4 +103,6 @@ def test_prune_level_is_checked():
 
     with pytest.raises(InputError, match="prune_level"):
         UpdateSettings(prune_level=0.0)
+    with pytest.raises(InputError, match="widen_level"):
+        UpdateSettings(widen_level=1.0)
     assert UpdateSettings(prune_level=None).prune_level is None

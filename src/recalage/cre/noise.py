@@ -208,6 +208,31 @@ class NoiseFloor:
     method: str = "analytic"
     mode_labels: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, str))
 
+    def quantile(self, p: float) -> float:
+        """The p-quantile of xi_T under noise alone [%], from the scaled chi-square of the floor's
+        mean (``value``) and 95 % point (``high``), as the band (Satterthwaite).
+
+        >>> f = NoiseFloor(0.085, 0.060, 0.109, np.zeros(1), "", NoiseModel.of_peak(0.01))
+        >>> round(f.quantile(0.95), 3), round(f.quantile(0.9999), 3)
+        (0.109, 0.144)
+        """
+        from scipy.optimize import brentq
+        from scipy.stats import chi2
+
+        if not (self.value > 0 and self.high > self.value):
+            return float(self.high)
+        r = (self.high / self.value) ** 2            # chi2.ppf(0.95, nu) / nu, decreasing in nu
+
+        def f(lnu):
+            nu = np.exp(lnu)
+            return chi2.ppf(0.95, nu) / nu - r
+
+        lo, hi = np.log(0.5), np.log(1e7)   # the ratio decreases in nu from 5.5 at 0.5 to 1
+        if f(hi) > 0:
+            return float(self.high)
+        nu = np.exp(brentq(f, lo, hi)) if f(lo) > 0 else np.exp(lo)
+        return float(self.value * np.sqrt(chi2.ppf(p, nu) / nu))
+
     def verdict(self, xi_T: float) -> str:
         """"at the noise floor", "above it by ..." or "below its band ...", in words."""
         if xi_T <= self.high and xi_T >= self.low:

@@ -14,7 +14,7 @@ from ..errors import InputError, check_number
 from .correct import FTOL, GTOL, METHOD, METHODS, Correction, correct
 from .localise import Localisation, correctable_parts, localise
 from .sensors import SensorReport, check_sensors
-from .stopping import final_statistics, stop_target
+from .stopping import final_statistics, stop_targets
 from .support import CURVATURES, Support, correction_support
 
 log = logging.getLogger(__name__)
@@ -80,7 +80,7 @@ class UpdateSettings:
         first (:func:`recalage.updating.support.correction_support`). The fraction of J is not a
         statistic: without this, a second iteration that fitted the noise (after xi_T landed just
         above the floor's band, 1 draw in 20) kept corrections of 2-3 std that lay outside their
-        95 % intervals. None: the fraction-of-J test alone. Not for FRF data (no noise model yet).
+        95 % intervals. None: the fraction-of-J test alone.
     widen_factor : float
         Factor on the localisation threshold when a correction stalls or hits a bound. When a
         correction gains less than ``min_progress`` or puts a parameter at a bound, delta is
@@ -88,6 +88,13 @@ class UpdateSettings:
         again on the wider selection, cumulatively.
     max_widen : int
         Most widenings per iteration (each one more correction).
+    widen_level : float or None
+        With ``xi_0 = "auto"``, the loop widens only while xi_T is above the noise floor's
+        (1 - widen_level) quantile (default 1e-4: noise alone gives such a xi_T once in 10,000
+        draws). Nearer the floor a plateau is the noise's: widening there frees many parameters
+        and fits it (beam at 1 and 3 % noise: after E_7, xi_T just above the band, a widening to 8
+        groups kept compensating corrections of 3-5 std; to all 18 parameters, the stiffness-and-
+        mass scale of the whole beam, E and rho x 10 at their bounds). None: widen wherever.
     prune_curvature : {"finite-differences", "gauss-newton"}
         Hessian of the significance step. "finite-differences": of the exact gradient,
         2 n evaluations; "gauss-newton" (one evaluation; it neglects the second-order residual
@@ -117,6 +124,7 @@ class UpdateSettings:
     prune_level: float | None = 0.05
     widen_factor: float = 0.25
     max_widen: int = 4
+    widen_level: float | None = 1e-4
     prune_curvature: str = "finite-differences"
     ftol: float = FTOL
     gtol: float = GTOL
@@ -147,6 +155,9 @@ def check_update_settings(s) -> None:
     check_number("min_progress", s.min_progress, 0.0, 1.0, hi_open=True, why="a fraction of xi_T")
     check_number("prune_threshold", s.prune_threshold, 0.0, 1.0, lo_open=True, hi_open=True,
                  why="a fraction of J")
+    if getattr(s, "widen_level", None) is not None:
+        check_number("widen_level", s.widen_level, 0.0, 1.0, lo_open=True, hi_open=True,
+                     why="the probability of noise alone giving a xi_T above the widening threshold")
     if getattr(s, "prune_level", None) is not None:
         check_number("prune_level", s.prune_level, 0.0, 1.0, lo_open=True, hi_open=True,
                      why="a family-wise significance level")
@@ -410,9 +421,9 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
     done: list[str] = [] if start is None else list(start.done)
     k = its[-1].number
     if start is not None and start.xi_0 is not None:
-        xi_0 = start.xi_0
+        xi_0, widen = start.xi_0, _target(problem, values, s, done, noise)[1]
     else:
-        xi_0 = _target(problem, values, s, done, noise, say)  # the stopping target [%]; one place to compute it
+        xi_0, widen = _target(problem, values, s, done, noise, say)  # the stopping and widening targets [%]
     saved = on_iteration or (lambda state: None)
     if start is None:
         saved(LoopState(report, problem.data, tuple(its), (), None, xi_0))
@@ -425,7 +436,7 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
             k += 1
             loc = localise(res, delta=s.delta, include=s.include, exclude=s.exclude, candidates=candidates)
             problem, best, accepted = _iterate(problem, adapter, loc, res, values, done, s, allowed, say, k,
-                                               on_evaluation)
+                                               on_evaluation, widen)
             if best is None:  # no correction lowered xi_T at all
                 reason = "no progress"
                 break
@@ -434,7 +445,7 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
             values, res = cor.values, new
             its.append(Iteration(k, tuple(sel), tuple(free), dict(zip(names, values)), res, loc, cor, reason=why))
             say(f"iteration {k}: xi_T = {res.xi_T:.3f} % ({why})")
-            xi_0 = _target(problem, values, s, done, noise, say)
+            xi_0, widen = _target(problem, values, s, done, noise, say)
             if not accepted:
                 reason = "no progress"
                 saved(LoopState(report, problem.data, tuple(its), tuple(done), "no progress", xi_0))
@@ -466,7 +477,7 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
         problem = problem.with_data(rep2.data)
         res = problem.evaluate(values, element_maps=False)
         report = _merge_reports(report, rep2)
-        xi_0 = _target(problem, values, s, done, noise, say)
+        xi_0, widen = _target(problem, values, s, done, noise, say)
         last = its[-1]
         its[-1] = dataclasses.replace(last, result=res, reason=last.reason + "; then the final sensor check "
                                       "against the updated model handled " + ", ".join(
@@ -495,10 +506,11 @@ def _restart(problem: CREProblem, start: LoopState, names, say):
     return its, v, its[-1].result
 
 
-def _target(problem, values, s: UpdateSettings, done, noise=None, say=None) -> float:
-    """The xi_T [%] at which the loop stops, after the corrections of ``done``: ``s.xi_0``, or
-    the noise floor's upper band for "auto" (:func:`recalage.updating.stopping.stop_target`)."""
-    return stop_target(problem, values, s, noise, len(done), say)
+def _target(problem, values, s: UpdateSettings, done, noise=None, say=None) -> tuple[float, float]:
+    """(stop, widen) [%] after the corrections of ``done``: the xi_T at which the loop stops
+    (``s.xi_0``, or the noise floor's upper band for "auto") and the xi_T above which it may widen
+    (:func:`recalage.updating.stopping.stop_targets`)."""
+    return stop_targets(problem, values, s, noise, len(done), say)
 
 
 def _merge_reports(first: SensorReport | None, later: SensorReport) -> SensorReport:
@@ -514,7 +526,7 @@ def _free_of(model, substructures, allowed) -> list:
 
 
 def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSettings, allowed, say, k,
-             on_evaluation=None):
+             on_evaluation=None, widen: float = 0.0):
     """One iteration of :func:`update` with its widening ladder.
 
     Returns (problem, best, accepted): best = (Correction, CREResult, selected, free, reason) of
@@ -529,7 +541,8 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
     while True:
         if _free_of(model, sel, allowed):
             rungs.append((d, sel))
-        if set(sel) >= cands or len(rungs) > s.max_widen:
+        near = bool(rungs) and res.xi_T <= widen
+        if set(sel) >= cands or len(rungs) > s.max_widen or near:
             break
         d = d * s.widen_factor
         sel = loc.widened(d)
@@ -579,6 +592,10 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
         return prob, (cor, new, sel, free, note + f"; kept with {', '.join(hit)} at a bound "
                       "(no widening avoided it)"), True
     xi, prob, cor, new, sel, free, note, hit = min(tried, key=lambda t: t[0])
+    if near:
+        note += (f"; not widened: xi_T {res.xi_T:.3f} % is within what noise alone gives once in "
+                 f"{1 / s.widen_level:.0f} draws (below {widen:.3f} %), a plateau there is the noise's")
+        say(f"iteration {k}: not widened (xi_T {res.xi_T:.3f} % below the floor's widening threshold {widen:.3f} %)")
     if new.xi_T < res.xi_T:
         return prob, (cor, new, sel, free, note + "; no widening gained min_progress: kept, stop"), False
     return start, None, False
@@ -604,13 +621,11 @@ BOUND_MEANING = ("the data ask for more than the allowed range: a modelling erro
 
 def _prune(problem, its, values, initial, s: UpdateSettings, adapter, say, noise=None, n_family=None):
     """The final significance step of :func:`update`: (problem, Iteration) or None."""
-    from .stopping import _frf
-
     res = its[-1].result
     names = list(dict.fromkeys(n for it in its for n in it.corrected))
     if not names:
         return None
-    level = None if _frf(problem) else s.prune_level
+    level = s.prune_level
     sup = correction_support(problem, names, values, initial, threshold=s.prune_threshold,
                              curvature=s.prune_curvature, noise=noise, level=level, n_family=n_family)
     k = its[-1].number + 1
@@ -639,6 +654,7 @@ def _prune(problem, its, values, initial, s: UpdateSettings, adapter, say, noise
     # corrections within the noise (the prediction is checked, not trusted: a rise beyond twice it
     # means the quadratic model was wrong, and the corrections are kept)
     rise_ok = sup.z is not None and cor.J_final - sup.J <= 2 * sup.delta_J_dropped + s.prune_threshold * sup.J
+    log.info("significance: J %.6g -> %.6g after the put-back, predicted rise %.3g", sup.J, cor.J_final, sup.delta_J_dropped)
     if new.xi_T > max(s.xi_0, res.xi_T * (1 + s.min_progress)) and not rise_ok:
         say(f"significance: xi_T would rise to {new.xi_T:.3f} %; the corrections are kept")
         return None

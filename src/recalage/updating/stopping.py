@@ -31,13 +31,22 @@ def floor_at(problem, values, noise=None, n_parameters: int = 0) -> NoiseFloor:
 
 def stop_target(problem, values, settings, noise, n_parameters: int, say=None) -> float:
     """The xi_T [%] at which the loop stops: ``settings.xi_0``, or the floor's upper band for "auto"."""
+    return stop_targets(problem, values, settings, noise, n_parameters, say)[0]
+
+
+def stop_targets(problem, values, settings, noise, n_parameters: int, say=None) -> tuple[float, float]:
+    """(stop, widen): the xi_T [%] at which the loop stops (:func:`stop_target`) and the xi_T above
+    which it may widen its selection on a plateau or a bound: with "auto", the floor's
+    (1 - ``settings.widen_level``) quantile (a plateau nearer the floor is the noise's, and
+    widening there fits it); with a number, or ``widen_level`` None, 0 (always)."""
     if settings.xi_0 != "auto":
-        return float(settings.xi_0)
+        return float(settings.xi_0), 0.0
     fl = floor_at(problem, values, noise, n_parameters)
     if say is not None:
         say(f"noise floor: {fl.value:.3f} % (90 % band {fl.low:.3f}-{fl.high:.3f} %; noise "
             f"{fl.noise.describe()})")
-    return float(fl.high)
+    level = getattr(settings, "widen_level", None)
+    return float(fl.high), (0.0 if level is None else fl.quantile(1 - level))
 
 
 def final_statistics(problem, values, names, noise, say=None) -> tuple[NoiseFloor | None, ParameterUncertainty | None]:
