@@ -43,6 +43,7 @@ import json
 import math
 import sys
 import time
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -177,6 +178,13 @@ def _beam_truth(E=None):
     return {f"E_{g + 1}": float(E[g]) for g in range(9)} | {f"rho_{g + 1}": RHO_REF for g in range(9)}
 
 
+def noise_seed(case: str, seed: int) -> int:
+    """The noise draw of run ``seed`` of ``case``: independent across cases (with one shared draw,
+    an unusual one, e.g. the truth at 3 std in rho_1, sinks every case at once and the rates are
+    not those of independent runs), the same from one run of the study to the next."""
+    return 1000 * (zlib.crc32(case.encode()) % 100_000) + seed
+
+
 def beam_runs(kind: str, seeds, tol):
     from recalage.examples.beam import E_REF, beam_initial, beam_model
     from recalage.examples.beam_data import beam_measurements
@@ -184,7 +192,7 @@ def beam_runs(kind: str, seeds, tol):
     def go(name, seed, model, truth_E=None, sensors=("10",), **kw):
         tv = _beam_truth(truth_E)
         truth = beam_model(E=[tv[f"E_{g}"] for g in range(1, 10)])
-        data = beam_measurements(seed=seed, truth=truth, **kw)
+        data = beam_measurements(seed=noise_seed(name, seed), truth=truth, **kw)
         return run_problem(name, seed, CREProblem(model, data), tv, list(sensors), tol)
 
     for seed in seeds:
