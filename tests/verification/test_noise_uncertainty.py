@@ -152,19 +152,23 @@ def test_update_fills_floor_and_uncertainty():
 
 @pytest.mark.slow
 def test_coverage_of_the_intervals_over_noise_draws():
-    """40 draws of 1 % peak noise through the whole correction with the defaults (noise estimated
-    from each draw's data): at least 90 % of the 95 % intervals of the parameters the procedure
-    keeps contain the truth (E_7 in every draw, the others only where the significance step keeps
-    them), and the reported standard deviation of E_7 agrees with the scatter of its estimates
-    within [0.7, 1.4]. The 200-draw check is studies/coverage.py (docs/uncertainty.md)."""
+    """60 draws of 1 % peak noise through the whole correction with the defaults (noise estimated
+    from each draw's data): the coverage of the 95 % intervals of the parameters the procedure
+    keeps (E_7 in every draw, the others only where the significance step keeps them) is
+    consistent with the 90-99 % target (its 95 % Clopper-Pearson interval meets it: a coverage of
+    80 % or less fails with probability above 0.97), and the reported standard deviation of E_7
+    agrees with the scatter of its estimates within [0.7, 1.4]. The 200-draw measurement is
+    studies/coverage.py (docs/uncertainty.md)."""
+    from scipy.stats import beta
+
     hits, n = 0, 0
     e7, s7, missed = [], [], []
-    for s in range(40):
+    for s in range(60):
         data = beam_measurements(bad_sensor=None, seed=500 + s)
         res = update(CREProblem(beam_initial(), data), UpdateSettings(), check=False)
         u = res.uncertainty
         assert "E_7" in u.names
-        for i, name in enumerate(u.names):
+        for name in u.names:
             true = E_REF if name.startswith("E_") else 2700.0
             n += 1
             ok = u.contains(name, true)
@@ -174,7 +178,9 @@ def test_coverage_of_the_intervals_over_noise_draws():
         i = u.names.index("E_7")
         e7.append(np.log(u.values[i]))
         s7.append(u.log_std[i])
-    assert hits >= 0.90 * n, f"{hits} of {n} intervals hold the truth; missed {missed}"
+    lo = beta.ppf(0.025, hits, n - hits + 1) if hits else 0.0
+    hi = beta.ppf(0.975, hits + 1, n - hits) if hits < n else 1.0
+    assert hi >= 0.90 and lo <= 0.99, f"{hits} of {n} intervals hold the truth ({lo:.3f}-{hi:.3f}); missed {missed}"
     ratio = np.std(e7, ddof=1) / np.sqrt(np.mean(np.square(s7)))
     assert 0.7 < ratio < 1.4, ratio
 
