@@ -155,8 +155,9 @@ def test_coverage_of_the_intervals_over_noise_draws():
     """60 draws of 1 % peak noise through the whole correction with the defaults (noise estimated
     from each draw's data): the coverage of the 95 % intervals of the parameters the procedure
     keeps (E_7 in every draw, the others only where the significance step keeps them) is
-    consistent with the 90-99 % target (its 95 % Clopper-Pearson interval meets it: a coverage of
-    80 % or less fails with probability above 0.97), and the reported standard deviation of E_7
+    consistent with the 90-99 % target (its 95 % Clopper-Pearson interval meets it: with about 61
+    intervals, at least 50 hold the truth; a true coverage of 70 % passes with probability 0.025,
+    75 % with 0.13), and the reported standard deviation of E_7
     agrees with the scatter of its estimates within [0.7, 1.4]. The 200-draw measurement is
     studies/coverage.py (docs/uncertainty.md)."""
     from scipy.stats import beta
