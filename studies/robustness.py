@@ -91,8 +91,9 @@ def score(case: str, seed: int, res, truth_values: dict, planted_sensors, proble
     final = res.final.parameters
     planted = [n for n, v in truth_values.items() if not math.isclose(init[n], v, rel_tol=1e-12)]
     unc = getattr(res, "uncertainty", None)
-    iv = None if unc is None else unc.to_dict()
     corrected = set(res.parameters)
+    # nothing corrected: no interval, every planted parameter a miss (not a relative-error check)
+    iv = unc.to_dict() if unc is not None else ({} if not corrected and hasattr(res, "uncertainty") else None)
     notes = []
 
     def inside(name):
