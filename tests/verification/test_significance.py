@@ -86,7 +86,7 @@ def test_a_loop_that_widened_onto_noise_keeps_only_the_planted_correction():
         assert list(res.parameters) == ["E_7"]
         assert res.uncertainty.contains("E_7", E_REF)
     old = update(CREProblem(beam_initial(), _peak_noise(1002)), UpdateSettings(prune_level=None, widen_level=None))
-    assert len(old.parameters) > 1 and any(not old.uncertainty.contains(n, old.initial.values[n])
+    assert len(old.parameters) > 1 and any(not old.uncertainty.contains(n, old.initial.parameters[n])
                                            for n in old.parameters if n != "E_7")
 
 
