@@ -41,8 +41,9 @@ Z95 = 1.959963984540054
 IDENTIFIABLE_BELOW = 1e-6
 #: |correlation| above which two parameters are reported as hard to separate
 CORRELATION_WARN = 0.98
-#: relative noise level (of the peak or of each reading) from which the first-order intervals were
-#: measured to under-cover (docs/uncertainty.md: beam, 87 % of the 95 % intervals at 3 % of the peak)
+#: relative noise level (of the peak or of each reading) from which the intervals were measured to
+#: under-cover because the localisation picks a compensating parameter (docs/uncertainty.md: beam,
+#: 3 % of the peak: 69 % of the 95 % intervals held the truth, E_7's 96 % when it was corrected)
 FIRST_ORDER_NOISE = 0.02
 
 
@@ -330,9 +331,11 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
                                     "the data determine mainly a combination of the two")
     if nm.kind in ("peak", "reading") and nm.level is not None and np.max(nm.level) >= FIRST_ORDER_NOISE:
         warnings.append(f"the noise is {100 * float(np.max(nm.level)):.3g} % of {'each mode peak' if nm.kind == 'peak' else 'each reading'}: "
-                        "the intervals are first-order and leave out the noise's bias on the parameters, which "
-                        "at this level was measured to matter (beam, 3 % of the peak: 87 % of the 95 % intervals "
-                        "held the truth); widen them or reduce the noise")
+                        "the intervals are first-order and hold only if the corrected parameters are where the "
+                        "model's error is; at this level the localisation was measured to pick a parameter that "
+                        "compensates an error elsewhere (beam, 3 % of the peak: in 39 of 200 draws a density of "
+                        "another group instead of the erroneous stiffness, its interval excluding the truth; 69 % "
+                        "of the 95 % intervals held it); reduce the noise or check the result on other data")
     log.info("parameter uncertainty (%s): %s", nm.describe(),
              {n: f"{s_:.3g}" for n, s_ in zip(names, std)})
     return ParameterUncertainty(tuple(names), k.copy(), std, low, high, lstd, corr, tuple(bounds), bounds,
