@@ -367,13 +367,13 @@ def _read_sensor_table(ctx, path: Path) -> Sensors:
         except ValueError:
             if not labels:
                 continue  # header line
-            raise InputError(f"node '{toks[1]}' is not an integer", source=str(path), line=i) from None
+            raise InputError(f"node {toks[1][:16]!r} is not an integer", source=str(path), line=i) from None
         try:
-            d = parse_direction(toks[2] if len(toks) == 3 else [float(x) for x in toks[2:]])
+            d = parse_direction(toks[2] if len(toks) == 3 else toks[2:])
         except (InputError, ValueError) as exc:
             raise InputError(str(exc), source=str(path), line=i) from None
         if toks[0] in labels:
-            raise InputError(f"duplicate channel '{toks[0]}'", source=str(path), line=i)
+            raise InputError(f"duplicate channel {toks[0][:16]!r}", source=str(path), line=i)
         labels.append(toks[0])
         nodes.append(node)
         dirs.append(d)

@@ -25,7 +25,7 @@ def test_a_channel_direction_that_is_not_numbers_is_an_input_error_naming_the_ch
     # was: ValueError "could not convert string to float: 'a'" out of modal_data_from_uff(channels=)
     p = write_uff(tmp_path / "modes.uff", beam.data, model=beam.model)
     node = int(beam.data.sensors.nodes[1])
-    with pytest.raises(InputError, match=r"channel 2: direction .* (vector of 3 numbers|3-vector)"):
+    with pytest.raises(InputError, match=r"channel 2: direction.* (vector of 3 numbers|3-vector)"):
         modal_data_from_uff(p, beam.model, channels=[(node, "+Y"), (node + 0, direction)])
 
 
@@ -110,3 +110,49 @@ def test_a_second_frf_for_one_pair_names_its_dataset(tmp_path, frf_sets):
     sets = [dict(d) for d in frf_sets] + [dict(frf_sets[5])]
     msg = _frf_error(tmp_path, sets)
     assert f"dataset {len(sets)} (type 58): a second FRF for response" in msg, msg
+
+
+# ----------------------------------------------------------------------------- item 9: only the offending token
+SECRET = ["alice:x:1000:1000:Alice Secret:/home/alice:/bin/bash", "bob:x:1001:1001:Bob Hidden:/home/bob:/bin/zsh"]
+
+
+def _no_leak(msg):
+    for leak in ("/home/", "/bin/", "Secret", "Hidden"):
+        assert leak not in msg, msg
+    assert len(msg) < 200, msg
+
+
+def test_a_text_table_echoes_the_token_not_the_line(tmp_path):
+    # was: "passwd, line 2: not a number in 'bob:x:1001:1001:Bob Hidden:/home/bob:/bin/zsh'"
+    from recalage.io.matrices import read_text_table
+
+    p = tmp_path / "passwd"
+    p.write_text("\n".join(SECRET) + "\n")
+    with pytest.raises(InputError) as e:
+        read_text_table(p)
+    msg = str(e.value)
+    assert msg == f"{p}, line 2: value 1 of the line, 'bob:x:1001:1001:', is not a number", msg
+    _no_leak(msg)
+
+
+def test_a_dof_label_table_echoes_the_token_not_the_line(tmp_path):
+    from recalage.io.matrices import read_dof_labels
+
+    p = tmp_path / "labels.csv"
+    p.write_text("node, component\n1, 2\n" + "\n".join(SECRET) + "\n")
+    with pytest.raises(InputError, match=r"labels.csv, line 3: expected 'node, component'") as e:
+        read_dof_labels(p)
+    _no_leak(str(e.value))
+
+
+@pytest.mark.parametrize("row", ["a, 4, direction_123456_Hidden_/home/x", "a, node_1234567890_Secret_/home/x, +Y",
+                                 "a, 4, 1, vector_123456789_/home/bob/Secret, 0", "z, 4, +Y",
+                                 "b, 4, 1, 0, 0, x_123456789012345_Secret"])
+def test_a_sensor_table_echoes_the_token_not_the_line(tmp_path, row):
+    from recalage.study import _Ctx, _read_sensor_table
+
+    p = tmp_path / "sensors.csv"
+    p.write_text("label, node, direction\nz, 8, +Y\n" + row + "\n")
+    with pytest.raises(InputError, match=r"sensors.csv, line 3: ") as e:
+        _read_sensor_table(_Ctx(tmp_path / "study.toml"), p)
+    _no_leak(str(e.value))

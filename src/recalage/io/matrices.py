@@ -138,19 +138,24 @@ def read_text_table(path) -> tuple[list[str] | None, np.ndarray]:
         for sep in (",", ";", "\t"):
             line = line.replace(sep, " ")
         toks = line.split()
-        try:
-            vals = []
-            for t in toks:
+        vals, bad = [], None
+        for k, t in enumerate(toks):
+            try:
                 if "j" in t.lower():
                     vals.append(complex(t.lower().replace("i", "j")))
                     cplx = True
                 else:
                     vals.append(float(t))
-        except ValueError:
+            except ValueError:
+                bad = k
+                break
+        if bad is not None:
             if header is None and not rows:
                 header = toks
                 continue
-            raise InputError(f"not a number in '{raw.strip()[:60]}'", source=str(p), line=i) from None
+            # the offending token only (at most 16 characters): never a line of the file
+            raise InputError(f"value {bad + 1} of the line, {toks[bad][:16]!r}, is not a number", source=str(p),
+                             line=i)
         if width is None:
             width = len(vals)
         elif len(vals) != width:
@@ -205,8 +210,8 @@ def read_dof_labels(path_or_array, n: int | None = None, source: str | None = No
                 except (ValueError, IndexError):
                     if not rows:
                         continue  # header
-                    raise InputError(f"expected 'node, component', got '{raw.strip()[:60]}'", source=src,
-                                     line=i) from None
+                    raise InputError(f"expected 'node, component' (an integer and 1..6 or T1..R3), got "
+                                     f"{' '.join(line[:2])[:16]!r}", source=src, line=i) from None
                 rows.append((node, comp))
             arr = np.array(rows, dtype=np.int64).reshape(-1, 2)
         else:

@@ -37,14 +37,22 @@ def parse_direction(d, where: str = "") -> np.ndarray:
         if s.startswith("T") and s[1:] in ("1", "2", "3"):
             s = "XYZ"[int(s[1]) - 1]
         if s not in AXES:
-            raise InputError(f"{where}direction '{d}' is not one of +X, -X, +Y, -Y, +Z, -Z or a vector")
+            raise InputError(f"{where}direction {d[:16]!r} is not one of +X, -X, +Y, -Y, +Z, -Z or a vector")
         v = np.zeros(3)
         v[AXES[s]] = sign
         return v
     try:
         v = np.asarray(d, dtype=float).reshape(-1)
     except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{where}direction {str(d)[:40]} is not +X .. -Z or a vector of 3 numbers") from None
+        bad = d
+        for x in (d if isinstance(d, (list, tuple)) else ()):
+            try:
+                float(x)
+            except (TypeError, ValueError, OverflowError):
+                bad = x
+                break
+        raise InputError(f"{where}direction: {str(bad)[:16]!r} is not a number (expected +X .. -Z or a vector of "
+                         "3 numbers)") from None
     big = np.abs(v).max() if v.shape == (3,) and np.all(np.isfinite(v)) else 0.0
     if not big > 0:
         raise InputError(f"{where}direction {str(d)[:40]} is not a non-zero finite 3-vector")
