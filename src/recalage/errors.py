@@ -25,6 +25,16 @@ class InputError(RecalageError, ValueError):
         self.line = line
 
 
+def shown(value, n: int = 40) -> str:
+    """``repr(value)`` for a message, cut to ``n`` characters (``'abc...'``): a message stays one short line.
+
+    >>> shown("x" * 100, 10)
+    "'xxxxxxxx...'"
+    """
+    r = repr(value)
+    return r if len(r) <= n else r[:n - 1] + ("...'" if r[:1] in "'\"" else "...")
+
+
 class ModelError(RecalageError, ValueError):
     """A model that cannot be analysed: singular, unconstrained DOF, inconsistent pieces."""
 

@@ -25,7 +25,7 @@ from .cre.settings import NORMS, CRESettings
 from .settings_doc import field_kinds
 from .updating.loop import UpdateSettings
 from .cre.checks import check_parameters
-from .errors import InputError, ModelError
+from .errors import InputError, ModelError, shown
 from .measurement import ModalData, Sensors
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": 0.0254, "ft": 0.3048}
@@ -180,13 +180,28 @@ class _Ctx:
         return InputError(msg, source=str(self.path))
 
     def resolve(self, p: str, key: str) -> Path:
-        q = Path(os.path.expanduser(p))
-        q = q if q.is_absolute() else self.dir / q
-        if not q.exists():
-            raise self.err(f"{key} = '{p}': no such file ({q})")
-        if q.is_dir():
-            raise self.err(f"{key} = '{p}': is a folder, not a file")
+        """The file a path key names (relative to the study file): an existing regular file."""
+        shown = repr(p) if len(p) <= 60 else repr(p[:60]) + "..."
+        try:
+            q = Path(os.path.expanduser(p))
+            q = q if q.is_absolute() else self.dir / q
+            exists, folder, regular = q.exists(), q.is_dir(), q.is_file()
+        except (OSError, ValueError) as exc:  # a name too long, a NUL character
+            raise self.err(f"{key} = {shown}: not a usable path ({getattr(exc, 'strerror', None) or exc})") from None
+        if not exists:
+            raise self.err(f"{key} = {shown}: no such file" + (f" ({q})" if len(str(q)) <= 100 else ""))
+        if folder:
+            raise self.err(f"{key} = {shown}: is a folder, not a file")
+        if not regular:  # a FIFO would block the reader, a device never end
+            raise self.err(f"{key} = {shown}: not a regular file (a pipe, a device or a socket)")
         return q
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
 
 
 def _type_name(t) -> str:
@@ -202,12 +217,12 @@ def _check_table(ctx: _Ctx, table: dict, schema: dict, where: str) -> None:
         if k not in schema:
             near = difflib.get_close_matches(k, list(schema), n=1, cutoff=0.5)
             hint = f"; did you mean '{near[0]}'?" if near else f" (valid keys: {', '.join(sorted(schema))})"
-            raise ctx.err(f"unknown key '{(where + '.') if where else ''}{k}'{hint}")
+            raise ctx.err(f"unknown key {shown((where + '.' if where else '') + k)}{hint}")
         t = schema[k]
         ts = t if isinstance(t, tuple) else (t,)
         ok = isinstance(v, ts) and not (isinstance(v, bool) and bool not in ts)
         if not ok:
-            raise ctx.err(f"key '{(where + '.') if where else ''}{k}' must be {_type_name(t)}, got {v!r}")
+            raise ctx.err(f"key '{(where + '.') if where else ''}{k}' must be {_type_name(t)}, got {shown(v)}")
         if isinstance(v, float) and not np.isfinite(v):
             raise ctx.err(f"key '{where}.{k}' is not finite ({v})")
 
@@ -317,7 +332,7 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
         def mat(v, key):
             p = str(v)
             var = None
-            if ":" in p and not (ctx.dir / p).exists() and not Path(p).exists():
+            if ":" in p and not _exists(ctx.dir / p) and not _exists(Path(p)):
                 p, var = p.rsplit(":", 1)
             return read_matrix((ctx.resolve(p, key), var))
 

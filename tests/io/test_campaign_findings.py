@@ -156,3 +156,53 @@ def test_a_sensor_table_echoes_the_token_not_the_line(tmp_path, row):
     with pytest.raises(InputError, match=r"sensors.csv, line 3: ") as e:
         _read_sensor_table(_Ctx(tmp_path / "study.toml"), p)
     _no_leak(str(e.value))
+
+
+# ----------------------------------------------------------------------------- paths the system refuses
+def _beam_study(tmp_path, old, new):
+    export_example("beam", tmp_path)
+    p = tmp_path / "study.toml"
+    text = p.read_text()
+    assert old in text
+    p.write_text(text.replace(old, new))
+    return p
+
+
+def test_a_path_too_long_is_an_input_error_naming_the_key(tmp_path):
+    # was: OSError [Errno 36] File name too long (a traceback, exit 1)
+    p = _beam_study(tmp_path, 'path = "test.npz"', f'path = "{"p" * 300}.npz"')
+    with pytest.raises(InputError, match=r"study.toml: test.path = 'p{60}'...: not a usable path \(File name too long"):
+        load_study(p)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "mkfifo"), reason="no FIFOs here")
+def test_a_pipe_as_a_data_file_is_refused_not_read(tmp_path):
+    # was: np.load blocked for ever on a FIFO (a hang)
+    import os
+
+    p = _beam_study(tmp_path, 'path = "test.npz"', 'path = "pipe.npz"')
+    os.mkfifo(tmp_path / "pipe.npz")
+    with pytest.raises(InputError, match=r"test.path = 'pipe.npz': not a regular file"):
+        load_study(p)
+
+
+@pytest.mark.parametrize("argv", [["modes", "{long}.bdf"], ["run", "example:beam", "--out", "{long}"],
+                                  ["example", "export", "beam", "{long}"]])
+def test_cli_paths_too_long_are_one_line_errors(tmp_path, capsys, argv, monkeypatch):
+    from recalage.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    code = main([a.replace("{long}", "a" * 300) for a in argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].endswith(": File name too long"), err
+    assert len(err[0]) < 200
+
+
+def test_long_keys_and_labels_are_cut_in_messages(tmp_path):
+    p = _beam_study(tmp_path, "exclude = []", f'exclude = ["{"z" * 300}"]')
+    with pytest.raises(InputError) as e:
+        load_study(p)
+    assert "unknown sensor 'zzzz" in str(e.value) and len(str(e.value)) < 200 + len(str(tmp_path))
+    p.write_text(p.read_text().replace(f'exclude = ["{"z" * 300}"]', f'{"y" * 300} = 1'))
+    with pytest.raises(InputError, match=r"unknown key 'sensors.yyy+\.\.\.'") as e:
+        load_study(p)

@@ -51,14 +51,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RecalageError as exc:
         print(f"recalage {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except FileNotFoundError as exc:
-        print(f"recalage {args.command}: error: {exc}", file=sys.stderr)
-        return 2
     except BrokenPipeError:  # output piped into head & co.
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a path the system refuses (missing, too long, no permission, disk full): one line
+        print(f"recalage {args.command}: error: {os_error_text(exc)}", file=sys.stderr)
+        return 2
+
+
+def os_error_text(exc: OSError) -> str:
+    """``FILE: reason`` of an OSError, the file name cut to 80 characters."""
+    name = "" if exc.filename is None else str(exc.filename)
+    name = name if len(name) <= 80 else name[:40] + "..." + name[-37:]
+    reason = exc.strerror or str(exc)
+    return f"{name}: {reason}" if name else reason
 
 
 def run() -> None:  # pragma: no cover - console script

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import InputError, check_array
+from ..errors import InputError, check_array, shown
 from ..fe.dofs import DofMap
 
 QUANTITIES = ("displacement", "velocity", "acceleration")
@@ -77,7 +77,7 @@ class Sensors:
         out = []
         for l in np.atleast_1d(np.asarray(labels).astype(str)):
             if l not in pos:
-                raise InputError(f"unknown sensor '{l}'")
+                raise InputError(f"unknown sensor {shown(str(l))}")
             out.append(pos[l])
         return np.asarray(out, dtype=np.int64)
 
