@@ -323,8 +323,50 @@ def cli_frf_argv(rng: random.Random, d: Path) -> list[str]:
     return argv
 
 
+# paths the system refuses or that never end (drawn by a generator of their own, so that adding them
+# left every earlier case as it was)
+HOSTILE_PATHS = ["p" * 300 + ".npz", "/dev/zero", "pipe", "/proc/self/mem", "/etc/passwd", "/etc", ".", "..", "/",
+                 "~/recalage-nonexistent", "sub/../test.npz", "/dev/stdin", "a" * 5000]
+_PATH_KEY = re.compile(r'^(\s*(?:path|geometry|frequencies|shapes|sensors|dofs|directory|k|m|dof_labels)\s*=\s*)"[^"]*"',
+                       re.M)
+
+
+def hostile_path(rng: random.Random, d: Path) -> str:
+    p = rng.choice(HOSTILE_PATHS)
+    if p == "pipe" and not (d / "pipe").exists() and hasattr(os, "mkfifo"):
+        os.mkfifo(d / "pipe")
+    return p
+
+
+def mutate_paths(family: str, seed: int, d: Path, argv: list[str] | None) -> list[str] | None:
+    """In 8 % of the study and CLI cases, one path (a study key or --out / the study argument) made hostile."""
+    rng = random.Random(f"{family}:{seed}:paths")
+    if rng.random() >= 0.08:
+        return argv
+    if family.startswith("study") and (d / "study.toml").is_file():
+        text = (d / "study.toml").read_text(encoding="latin-1")
+        found = list(_PATH_KEY.finditer(text))
+        if found:
+            m = rng.choice(found)
+            text = text[:m.start()] + f'{m.group(1)}"{hostile_path(rng, d)}"' + text[m.end():]
+            (d / "study.toml").write_text(text, encoding="latin-1")
+    elif argv and family.startswith("cli"):
+        argv = list(argv)
+        spots = [i + 1 for i, a in enumerate(argv[:-1]) if a == "--out"] + [1]
+        i = rng.choice(spots)
+        if i < len(argv):
+            h = hostile_path(rng, d)
+            argv[i] = h if h.startswith(("/", "~")) else str(d / h)  # relative to the case's folder
+    return argv
+
+
 def make_case(family: str, seed: int, d: Path, sets: dict) -> tuple[str, list[str] | None]:
     """Write the mutated case into ``d``; returns (mutated file, argv or None for the API)."""
+    target, argv = _make_case(family, seed, d, sets)
+    return target, mutate_paths(family, seed, d, argv)
+
+
+def _make_case(family: str, seed: int, d: Path, sets: dict) -> tuple[str, list[str] | None]:
     rng = random.Random(f"{family}:{seed}")
     files = sets[family]
     for name, content in files.items():
@@ -366,6 +408,8 @@ _KEYS = re.compile(r"'[^']+'|\"[^\"]+\"|--[a-z][\w-]*|\b[a-z_]+\.[a-z_]+\b|\b[a-
 
 def names_item(msg: str, files) -> bool:
     """Whether an error message names a file (its name) or a key/option/line."""
+    if re.match(r"^(?:recalage \w+: error: )?/[^:]*: ", msg):  # an absolute path the case named (/etc/passwd: ...)
+        return True
     return any(Path(f).name in msg for f in files) or bool(_KEYS.search(msg))
 
 
