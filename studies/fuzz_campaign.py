@@ -115,7 +115,36 @@ def build_fixtures(d: Path) -> dict:
         write_frf_uff(d / f"{fam}.uff", ex.data, xyz, binary=binary)
         sets[fam] = {"test.uff": (d / f"{fam}.uff").read_bytes()}
     sets["cli-frf"] = {}
+    sets["study-matrices"] = matrix_study(d / "matrices")
     return sets
+
+
+def matrix_study(d: Path) -> dict:
+    """A study on a matrix model (two K pieces as Matrix Market and scipy npz, M, DOF labels) and its modes."""
+    import scipy.io
+    import scipy.sparse as sp
+
+    from recalage.examples.registry import load_example
+    from recalage.fe.eigen import modes
+
+    d.mkdir(parents=True, exist_ok=True)
+    m = load_example("beam").model
+    ka = sum(p.matrix for p in m.k_pieces if p.substructure < 4)
+    kb = sum(p.matrix for p in m.k_pieces if p.substructure >= 4)
+    M = m.mass()
+    scipy.io.mmwrite(str(d / "ka.mtx"), sp.csr_matrix(ka), precision=17)
+    sp.save_npz(d / "kb.npz", sp.csr_matrix(kb))
+    scipy.io.mmwrite(str(d / "m.mtx"), sp.csr_matrix(M), precision=17)
+    labels = "node, component\n" + "".join(f"{n}, {c + 1}\n" for n, c in m.dofmap.free_labels())
+    md = modes(sp.csr_matrix(ka + kb), M, 4)
+    dofs = np.arange(0, M.shape[0], 8)[:23]  # every 8th DOF
+    buf = io.BytesIO()
+    np.savez(buf, frequencies_hz=md.frequencies_hz, shapes=md.shapes[dofs], dofs=dofs + 1)
+    study = "\n".join(['[study]', 'name = "matrices"', '', '[model]', 'source = "matrices"', 'm = "m.mtx"',
+                       'dof_labels = "labels.csv"', '', '[model.k]', 'a = "ka.mtx"', 'b = "kb.npz"', '',
+                       '[test]', 'source = "npz"', 'path = "test.npz"', '', '[settings]', 'xi_0 = 1.0', ''])
+    return {"study.toml": study.encode(), "ka.mtx": (d / "ka.mtx").read_bytes(), "kb.npz": (d / "kb.npz").read_bytes(),
+            "m.mtx": (d / "m.mtx").read_bytes(), "labels.csv": labels.encode(), "test.npz": buf.getvalue()}
 
 
 _FRF = []
@@ -131,6 +160,7 @@ def frf_example():
 
 
 ENTRY = {"study-npz": "study.toml", "study-uff": "study.toml", "study-csv": "study.toml", "study-bdf": "study.toml",
+         "study-matrices": "study.toml",
          "bdf": "beam_modes.dat", "cli": "study.toml"}
 
 
@@ -327,7 +357,7 @@ def cli_frf_argv(rng: random.Random, d: Path) -> list[str]:
 # left every earlier case as it was)
 HOSTILE_PATHS = ["p" * 300 + ".npz", "/dev/zero", "pipe", "/proc/self/mem", "/etc/passwd", "/etc", ".", "..", "/",
                  "~/recalage-nonexistent", "sub/../test.npz", "/dev/stdin", "a" * 5000]
-_PATH_KEY = re.compile(r'^(\s*(?:path|geometry|frequencies|shapes|sensors|dofs|directory|k|m|dof_labels)\s*=\s*)"[^"]*"',
+_PATH_KEY = re.compile(r'^(\s*(?:path|geometry|frequencies|shapes|sensors|dofs|directory|k|m|a|b|dof_labels)\s*=\s*)"[^"]*"',
                        re.M)
 
 

@@ -1,9 +1,9 @@
 """Fuzz campaign in the test suite: mutated real fixtures through the API and the CLI.
 
-Every case (studies/fuzz_campaign.py: study files with npz / UFF / csv / Nastran sources, UFF
-files, a Nastran deck with INCLUDE, command lines; seeded mutations of characters, lines, numeric
-tokens, TOML values, npz arrays) must end in a clean one-line error naming the file or key
-(InputError, exit 2) or a success with finite output. The longer campaign (>= 10,000 cases,
+Every case (studies/fuzz_campaign.py: study files with npz / UFF / csv / Nastran / matrix sources,
+UFF files, FRFs as UFF 58 and 58b, a Nastran deck with INCLUDE, command lines; seeded mutations of
+characters, lines, numeric tokens, TOML values, npz arrays, paths) must end in a clean one-line
+error naming the file or key (InputError, exit 2) or a success with finite output. The longer campaign (>= 10,000 cases,
 per-case timeouts in worker processes) is ``python studies/fuzz_campaign.py``.
 """
 
@@ -18,7 +18,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "studies"))
 import fuzz_campaign as F  # noqa: E402
 
-N_PER_FAMILY = 24  # 492 cases, about a minute on two cores
+N_PER_FAMILY = 24  # 516 cases, about a minute on two idle cores
 TIMEOUT_S = 60
 
 
@@ -48,8 +48,8 @@ def _alarm(signum, frame):
     raise _Hang()
 
 
-FAMILIES = (["study-npz", "study-uff", "study-csv", "study-bdf", "bdf", "cli"] + [f"uff-{i}" for i in range(8)]
-            + ["frf-58", "frf-58b", "cli-frf"])
+FAMILIES = (["study-npz", "study-uff", "study-csv", "study-bdf", "study-matrices", "bdf", "cli"]
+            + [f"uff-{i}" for i in range(8)] + ["frf-58", "frf-58b", "cli-frf"])
 
 
 @pytest.mark.parametrize("family", FAMILIES)
