@@ -747,7 +747,26 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
     name = doc.get("study", {}).get("name", p.stem)
     return Study(name, ctx.path, model, data, settings, out,
                  {k: outputs.get(k, True) for k in ("json", "csv", "vtk", "bdf_patch", "figures")}, bdf,
-                 dict(doc.get("compute", {})))
+                 _compute_table(ctx, doc.get("compute", {})))
+
+
+def _compute_table(ctx: _Ctx, c: dict) -> dict:
+    """The [compute] table, within what a study file received from someone else may ask of this machine.
+
+    A study file never names a Dask scheduler: the scheduler and its workers run the computation
+    and send results back as pickles, so connecting to one is the user's choice on the command line
+    (``--scheduler``), not the file's. Local workers and their threads are capped at four times the
+    machine's cores (a file asking for 10,000 processes is an error, not a fork bomb).
+    """
+    if "scheduler" in c:
+        raise ctx.err("compute.scheduler: a study file may not name a Dask scheduler (it would run the computation "
+                      "and send back pickled results); give --scheduler ADDRESS on the command line")
+    cap = 4 * (os.cpu_count() or 1)
+    for k in ("workers", "threads_per_worker"):
+        if k in c and isinstance(c[k], int) and not 1 <= c[k] <= cap:
+            raise ctx.err(f"compute.{k} = {c[k]} must be in [1, {cap}] (4 x this machine's {cap // 4} cores); "
+                          f"give --workers on the command line for more")
+    return dict(c)
 
 
 # ----------------------------------------------------------------------------- examples

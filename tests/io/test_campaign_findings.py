@@ -206,3 +206,21 @@ def test_long_keys_and_labels_are_cut_in_messages(tmp_path):
     p.write_text(p.read_text().replace(f'exclude = ["{"z" * 300}"]', f'{"y" * 300} = 1'))
     with pytest.raises(InputError, match=r"unknown key 'sensors.yyy+\.\.\.'") as e:
         load_study(p)
+
+
+# ----------------------------------------------------------------------------- [compute]: no remote code, no fork bomb
+def test_a_study_file_may_not_name_a_dask_scheduler(tmp_path):
+    # a scheduler runs the computation and sends pickled results back: a study from a supplier must not choose one
+    p = _beam_study(tmp_path, "[outputs]", '[compute]\nscheduler = "tcp://203.0.113.7:8786"\n\n[outputs]')
+    with pytest.raises(InputError, match=r"study.toml: compute.scheduler: a study file may not name a Dask "
+                                         r"scheduler .* give --scheduler ADDRESS on the command line"):
+        load_study(p)
+
+
+@pytest.mark.parametrize("key", ["workers", "threads_per_worker"])
+def test_a_study_file_cannot_ask_for_thousands_of_processes(tmp_path, key):
+    p = _beam_study(tmp_path, "[outputs]", f"[compute]\n{key} = 100000\n\n[outputs]")
+    with pytest.raises(InputError, match=rf"study.toml: compute.{key} = 100000 must be in \[1, \d+\]"):
+        load_study(p)
+    p.write_text(p.read_text().replace(f"{key} = 100000", f"{key} = 1"))
+    assert load_study(p).compute == {key: 1}

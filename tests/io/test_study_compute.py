@@ -39,11 +39,10 @@ def test_unknown_compute_key_names_the_file_and_key(study):
 
 def test_bad_worker_count_is_an_input_error(study):
     study.write_text(study.read_text() + "\n[compute]\nworkers = 0\n")
-    src = resolve(str(study), need_data=True)
 
     class A:
         scheduler = None
         workers = None
 
-    with pytest.raises(InputError, match="workers"):
-        _compute_settings(A(), src)
+    with pytest.raises(InputError, match="study.toml: compute.workers = 0 must be in"):
+        _compute_settings(A(), resolve(str(study), need_data=True))  # refused when the study is read
