@@ -410,6 +410,32 @@ def _npz_array(arrays: dict, key: str, p: Path, ndim: tuple[int, ...], kinds: st
     return a
 
 
+#: the most a test-data npz may declare (its arrays' headers, before anything is decompressed)
+NPZ_TEST_MAX_BYTES = 1 << 30
+
+
+def _check_npz_sizes(z, p: Path) -> None:
+    """Refuse an npz whose arrays declare more than NPZ_TEST_MAX_BYTES (a zip bomb), from the headers only."""
+    from numpy.lib import format as npf
+
+    total = 0
+    for name in z.zip.namelist():
+        with z.zip.open(name) as f:
+            try:
+                version = npf.read_magic(f)
+                shape, _, dtype = (npf.read_array_header_1_0(f) if version == (1, 0) else npf.read_array_header_2_0(f))
+            except (ValueError, OSError, EOFError):
+                continue  # not an .npy member: np.load reports it
+        n = 1
+        for dim in shape:
+            n *= int(dim)
+        total += n * dtype.itemsize
+        if total > NPZ_TEST_MAX_BYTES:
+            raise InputError(f"array {shown(name.removesuffix('.npy'))} declares shape {shown(shape)}: the test data "
+                             f"would take over {NPZ_TEST_MAX_BYTES >> 30} GiB (a damaged or hostile file?)",
+                             source=str(p))
+
+
 def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarray | None]:
     """Frequencies, shapes, sensors and reading std (or None) of a test .npz (docs/study-file.md); errors
     name the file and key."""
@@ -417,9 +443,13 @@ def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarr
 
     try:
         with np.load(p, allow_pickle=False) as z:
+            if hasattr(z, "zip"):
+                _check_npz_sizes(z, p)
             arrays = {k: z[k] for k in z.files}
+    except InputError:
+        raise
     except Exception as exc:
-        raise InputError(f"cannot read: {exc}", source=str(p)) from None
+        raise InputError(f"cannot read: {shown(str(exc), 120)}", source=str(p)) from None
     for k in ("frequencies_hz", "shapes"):
         if k not in arrays:
             raise InputError(f"array '{k}' is missing (it has {sorted(arrays)})", source=str(p))

@@ -224,3 +224,23 @@ def test_a_study_file_cannot_ask_for_thousands_of_processes(tmp_path, key):
         load_study(p)
     p.write_text(p.read_text().replace(f"{key} = 100000", f"{key} = 1"))
     assert load_study(p).compute == {key: 1}
+
+
+def test_an_npz_declaring_terabytes_is_refused_from_its_header(tmp_path):
+    # a zip bomb (or a damaged header) is refused before anything is decompressed or allocated
+    import io
+    import zipfile
+
+    export_example("beam", tmp_path)
+    with np.load(tmp_path / "test.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    hdr = io.BytesIO()
+    np.lib.format.write_array_header_1_0(hdr, {"descr": "<f8", "fortran_order": False, "shape": (10 ** 6, 10 ** 6)})
+    with zipfile.ZipFile(tmp_path / "test.npz", "w") as f:
+        for k, v in arrays.items():
+            b = io.BytesIO()
+            np.save(b, v)
+            f.writestr(f"{k}.npy", hdr.getvalue() if k == "shapes" else b.getvalue())
+    with pytest.raises(InputError, match=r"test.npz: array 'shapes' declares shape \(1000000, 1000000\): the test "
+                                         r"data would take over 1 GiB"):
+        load_study(tmp_path / "study.toml")
