@@ -361,8 +361,12 @@ _PATH_KEY = re.compile(r'^(\s*(?:path|geometry|frequencies|shapes|sensors|dofs|d
                        re.M)
 
 
-def hostile_path(rng: random.Random, d: Path) -> str:
-    p = rng.choice(HOSTILE_PATHS)
+# an output folder must never be a real folder outside the case's (the campaign would write into it)
+HOSTILE_OUT = ["p" * 300, "a" * 5000, "/dev/zero", "pipe", "/proc/self/mem", "/etc/passwd", "/dev/stdin", "test.npz"]
+
+
+def hostile_path(rng: random.Random, d: Path, out: bool = False) -> str:
+    p = rng.choice(HOSTILE_OUT if out else HOSTILE_PATHS)
     if p == "pipe" and not (d / "pipe").exists() and hasattr(os, "mkfifo"):
         os.mkfifo(d / "pipe")
     return p
@@ -382,10 +386,11 @@ def mutate_paths(family: str, seed: int, d: Path, argv: list[str] | None) -> lis
             (d / "study.toml").write_text(text, encoding="latin-1")
     elif argv and family.startswith("cli"):
         argv = list(argv)
-        spots = [i + 1 for i, a in enumerate(argv[:-1]) if a == "--out"] + [1]
+        spots = ([3] if argv[0] == "example" else
+                 [i + 1 for i, a in enumerate(argv[:-1]) if a == "--out"] + [1])
         i = rng.choice(spots)
         if i < len(argv):
-            h = hostile_path(rng, d)
+            h = hostile_path(rng, d, out=argv[i - 1] == "--out" or argv[0] in ("example", "run", "demo"))
             argv[i] = h if h.startswith(("/", "~")) else str(d / h)  # relative to the case's folder
     return argv
 
