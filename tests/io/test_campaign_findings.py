@@ -244,3 +244,14 @@ def test_an_npz_declaring_terabytes_is_refused_from_its_header(tmp_path):
     with pytest.raises(InputError, match=r"test.npz: array 'shapes' declares shape \(1000000, 1000000\): the test "
                                          r"data would take over 1 GiB"):
         load_study(tmp_path / "study.toml")
+
+
+def test_an_include_name_too_long_is_an_error_at_the_include_line(tmp_path):
+    # was: OSError File name too long out of read_bdf (the CLI printed it without the deck's line)
+    from recalage.io.bdf import read_bdf
+
+    deck = tmp_path / "d.bdf"
+    deck.write_text(f"SOL 103\nCEND\nBEGIN BULK\nINCLUDE '{'b' * 300}'\nENDDATA\n")
+    with pytest.raises(InputError, match=r"d.bdf, line 4: INCLUDE 'b+\.\.\.': file not found$") as e:
+        read_bdf(deck)
+    assert len(str(e.value)) < 200 + len(str(tmp_path))

@@ -27,7 +27,7 @@ import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, shown
 
 log = logging.getLogger(__name__)
 
@@ -192,16 +192,23 @@ def _include_name(lines: list[str], i: int) -> tuple[str, int]:
     return name, j
 
 
+def _exists(p: Path) -> bool:
+    try:
+        return p.exists()
+    except (OSError, ValueError):  # a name too long, a NUL: not a file there
+        return False
+
+
 def _resolve(name: str, including: Path, main_dir: Path) -> tuple[Path | None, list[Path]]:
     p = Path(name)
     if p.is_absolute():
-        return (p if p.exists() else None), [p]
+        return (p if _exists(p) else None), [p]
     here = Path(os.path.abspath(including)).parent
     tried = [here / p]
     if main_dir != here:
         tried.append(main_dir / p)
     for t in tried:
-        if t.exists():
+        if _exists(t):
             return t, tried
     return None, tried
 
@@ -265,7 +272,8 @@ def read_deck_text(path) -> DeckText:
                 target, tried = _resolve(name, p, main_dir)
                 if target is None:
                     where = " or ".join(str(t) for t in tried)
-                    raise InputError(f"INCLUDE '{name}': file not found ({where})", source=str(p), line=i + 1)
+                    where = f" ({where})" if len(where) <= 160 else ""
+                    raise InputError(f"INCLUDE {shown(name, 60)}: file not found{where}", source=str(p), line=i + 1)
                 for m in range(i, j):
                     out.append("$")
                     origin.append((k, m + 1))
