@@ -255,3 +255,24 @@ def test_an_include_name_too_long_is_an_error_at_the_include_line(tmp_path):
     with pytest.raises(InputError, match=r"d.bdf, line 4: INCLUDE 'b+\.\.\.': file not found$") as e:
         read_bdf(deck)
     assert len(str(e.value)) < 200 + len(str(tmp_path))
+
+
+def test_csv_outputs_never_hold_a_spreadsheet_formula_from_a_label(tmp_path):
+    # a sensor label '=HYPERLINK(...)' from the test file would run in a spreadsheet opening sensors.csv
+    import csv
+    import dataclasses
+
+    from recalage.cre.problem import CREProblem
+    from recalage.report.export import write_evaluation
+
+    ex = load_example("beam")
+    s = ex.data.sensors
+    labels = s.labels.astype(object)
+    labels[:4] = ['=HYPERLINK("http://x")', "+1+2", "@SUM(A1)", "-3.5"]
+    data = dataclasses.replace(ex.data, sensors=dataclasses.replace(s, labels=labels.astype(str)))
+    res = CREProblem(ex.model, data).evaluate()
+    write_evaluation(res, ex.model, tmp_path, vtk=False)
+    rows = list(csv.reader((tmp_path / "sensors.csv").open()))
+    first = {r[0] for r in rows[1:]}
+    assert {"'=HYPERLINK(\"http://x\")", "'+1+2", "'@SUM(A1)", "-3.5"} <= first, first
+    assert not any(c[:1] in "=+@" for r in rows for c in r), rows[:3]

@@ -62,11 +62,23 @@ def check_finite_result(result: CREResult, what: str = "result") -> None:
     check_finite(result.to_dict(), what)
 
 
+def _cell(v):
+    """A text cell a spreadsheet would run as a formula (``=...``, ``+``, ``-``, ``@``, tab, CR) gets a
+    leading ``'`` (labels come from the user's files: a CSV opened in a spreadsheet runs no input);
+    numbers and texts that read as numbers are left as they are."""
+    if isinstance(v, str) and v[:1] in ("=", "+", "-", "@", "\t", "\r"):
+        try:
+            float(v)
+        except ValueError:
+            return "'" + v
+    return v
+
+
 def _csv(path: Path, header: list[str], rows) -> Path:
     with atomic_open(path, newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
+        w.writerow([_cell(h) for h in header])
+        w.writerows([_cell(c) for c in r] for r in rows)
     return path
 
 
