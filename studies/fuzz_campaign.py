@@ -261,7 +261,7 @@ def mutate_npz(content: bytes, rng: random.Random) -> bytes:
             arrays[k] = a[:-1] if rng.random() < 0.5 else (a[:, :-1] if a.ndim > 1 and a.shape[1] > 1 else a[1:])
         elif op == "scale" and a.dtype.kind in "fc":
             arrays[k] = a * rng.choice([1e200, 1e-200, 1e160, 1e-160, -1.0, 0.0])
-        elif op == "empty":
+        elif op == "empty" and a.ndim:
             arrays[k] = a[:0]
         elif op == "int" and a.dtype.kind in "fc":
             arrays[k] = np.real(a).astype(np.int64)

@@ -369,7 +369,11 @@ def _read_sensor_table(ctx, path: Path) -> Sensors:
     from .io.sensor_map import parse_direction
 
     labels, nodes, dirs = [], [], []
-    for i, raw in enumerate(path.read_text(errors="replace").splitlines(), 1):
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or type(exc).__name__}", source=str(path)) from None
+    for i, raw in enumerate(text.splitlines(), 1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
@@ -735,6 +739,8 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
     ctx = _Ctx(p.resolve())
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ctx.err(f"cannot read: {exc.strerror or type(exc).__name__}") from None
     except UnicodeDecodeError as exc:
         raise ctx.err(f"not UTF-8 text: {exc}") from None
     except tomllib.TOMLDecodeError as exc:

@@ -5,6 +5,8 @@ Each test is the smallest form of a case that gave a traceback (or a misleading 
 InputError line naming the item, or works.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -276,3 +278,16 @@ def test_csv_outputs_never_hold_a_spreadsheet_formula_from_a_label(tmp_path):
     first = {r[0] for r in rows[1:]}
     assert {"'=HYPERLINK(\"http://x\")", "'+1+2", "'@SUM(A1)", "-3.5"} <= first, first
     assert not any(c[:1] in "=+@" for r in rows for c in r), rows[:3]
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/proc/self/mem"), reason="no /proc/self/mem here")
+def test_a_file_that_fails_on_reading_is_an_input_error(tmp_path):
+    # campaign study-matrices:770: model.dof_labels = "/proc/self/mem" -> OSError [Errno 5] out of read_text
+    from recalage.io.matrices import read_dof_labels
+
+    with pytest.raises(InputError, match=r"/proc/self/mem: cannot read: Input/output error"):
+        read_dof_labels(Path("/proc/self/mem"))
+    from recalage.study import _Ctx, _read_sensor_table
+
+    with pytest.raises(InputError, match=r"/proc/self/mem: cannot read: Input/output error"):
+        _read_sensor_table(_Ctx(tmp_path / "study.toml"), Path("/proc/self/mem"))

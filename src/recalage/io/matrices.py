@@ -199,7 +199,11 @@ def read_dof_labels(path_or_array, n: int | None = None, source: str | None = No
         src = str(p)
         if p.suffix.lower() in (".csv", ".txt", ".dat", "") and p.is_file():
             rows = []
-            for i, raw in enumerate(p.read_text(errors="replace").splitlines(), 1):
+            try:
+                text = p.read_text(errors="replace")
+            except OSError as exc:
+                raise InputError(f"cannot read: {exc.strerror or type(exc).__name__}", source=src) from None
+            for i, raw in enumerate(text.splitlines(), 1):
                 line = raw.split("#", 1)[0].replace(",", " ").replace(";", " ").split()
                 if not line:
                     continue
