@@ -37,6 +37,7 @@ SUPPORTED = {
     "CQUAD4", "CTRIA3", "PSHELL", "PCOMP", "MAT1", "MAT8",
     "CELAS1", "CELAS2", "PELAS", "CBUSH", "PBUSH", "CONM2", "RBE2", "SPC", "SPC1", "SPCADD",
     "PARAM", "ENDDATA",
+    "CDAMP1", "CDAMP2", "PDAMP", "CVISC", "PVISC",  # viscous dampers: the model's C (io/bdf_dampers.py)
 }
 #: Cards with no effect on the stiffness, mass or constraints of a real eigenvalue analysis.
 NON_MECHANICAL = {
@@ -249,7 +250,7 @@ def _element_labels(bdf, substructures, source):
 
 def read_bdf(path: str | os.PathLike, *, substructures: Mapping[str, Iterable[int]] | None = None,
              spc_id: int | None = None, mass: str | None = None, parameters=None,
-             name: str | None = None) -> BdfResult:
+             name: str | None = None, dampers: str = "factors") -> BdfResult:
     """Read a Nastran deck into a model.
 
     Parameters
@@ -266,6 +267,11 @@ def read_bdf(path: str | os.PathLike, *, substructures: Mapping[str, Iterable[in
         Passed to :meth:`ModelBuilder.build` (default None: a K and an M factor per substructure).
     name : str, optional
         Model name (default: the file stem).
+    dampers : {"factors", "fixed", "none"}
+        Viscous dampers (CDAMP1/PDAMP, CDAMP2, CBUSH with PBUSH B, CVISC/PVISC) as the model's
+        viscous damping C: with a factor parameter ``c_<substructure>`` each (``"factors"``, the
+        default unless ``parameters=()``), at their deck values (``"fixed"``), or left out
+        (``"none"``, logged). See :mod:`recalage.io.bdf_dampers`.
 
     Returns
     -------
@@ -276,14 +282,16 @@ def read_bdf(path: str | os.PathLike, *, substructures: Mapping[str, Iterable[in
     InputError
         An unreadable deck, an unsupported card (named with its count), a bad value.
     """
+    if dampers not in ("factors", "fixed", "none"):
+        raise InputError(f"dampers must be 'factors', 'fixed' or 'none', not {dampers!r}")
     bdf = load_deck(path)
     try:
-        return _build(bdf, path, substructures, spc_id, mass, parameters, name)
+        return _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers)
     except InputError as exc:
         raise relocate(exc, bdf.recalage_deck) from None
 
 
-def _build(bdf, path, substructures, spc_id, mass, parameters, name) -> BdfResult:
+def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="factors") -> BdfResult:
     """The model of a deck pyNastran has read (errors name the main deck; relocated by read_bdf)."""
     source = str(path)
     ignored = _check_cards(bdf, source)
@@ -334,6 +342,9 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name) -> BdfResul
         by_type.setdefault(e.type, []).append(e)
     b = ModelBuilder(name or Path(path).stem)
     b.add_nodes(node_ids, xyz)
+    from .bdf_dampers import attach_dampers, damper_blocks
+
+    dblocks = damper_blocks(ctx, by_type, bdf)  # before the CBUSH stiffness (B of the same cards)
     blocks = []
     blocks += el.line_blocks(ctx, by_type.pop("CBAR", []), "CBAR")
     blocks += el.line_blocks(ctx, by_type.pop("CBEAM", []), "CBEAM")
@@ -393,6 +404,12 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name) -> BdfResul
     fixed = np.zeros((0, 2), np.int64)
     if autospc:
         model, fixed = nodal_autospc(model)
+    if dblocks and dampers == "none":
+        log.info("%s: %d damper(s) left out (dampers='none')", source, sum(x.n_elem for x in dblocks))
+    elif dblocks:
+        none = parameters == "none" or (isinstance(parameters, (list, tuple)) and not parameters)
+        model = attach_dampers(model, dblocks, parameters=dampers == "factors" and not none,
+                               source=source)
     subs = model.substructures
     sub_elems = {s: model.elements.ids[model.elements.substructure == i] for i, s in enumerate(subs)}
     prop_sub: dict[int, str] = {}
@@ -403,5 +420,5 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name) -> BdfResul
                                                      if e.pid_ref is not None else str(pid))
     prop_sub = {p: next(iter(s)) if len(s) == 1 else sorted(s) for p, s in prop_sub.items()}
     conventions = dict(lumped=lumped, wtmass=wtmass, k6rot=k6rot, autospc=autospc, spc_id=sid,
-                       ignored_cards=ignored)
+                       ignored_cards=ignored, dampers=0 if dampers == "none" else sum(x.n_elem for x in dblocks))
     return BdfResult(model, prop_sub, sub_elems, node_ids, xyz, frames, Path(path).resolve(), conventions, fixed)

@@ -317,8 +317,13 @@ def celas_blocks(ctx: Context, cards: list, card_type: str) -> list[ElementBlock
     return blocks
 
 
-def cbush_blocks(ctx: Context, cards: list, model) -> list[ElementBlock]:
-    """CBUSH springs (PBUSH stiffness K1..K6 in the element axes, spring at S between GA and GB)."""
+def cbush_blocks(ctx: Context, cards: list, model, values: str = "K") -> list[ElementBlock]:
+    """CBUSH springs (PBUSH stiffness K1..K6 in the element axes, spring at S between GA and GB).
+
+    With ``values="B"``, the same elements' viscous damping B1..B6 [N s/m, N m s] instead (pieces
+    ``B1``..``B6``, in the block's ``k`` dict: :mod:`recalage.io.bdf_dampers` makes them damping
+    pieces).
+    """
     if not cards:
         return []
     one, two = [], []
@@ -327,8 +332,10 @@ def cbush_blocks(ctx: Context, cards: list, model) -> list[ElementBlock]:
         p = e.pid_ref
         if p is None or p.type != "PBUSH":
             raise InputError(f"{where}: property {e.pid} is not a PBUSH", source=ctx.source)
-        K = np.array([0.0 if x is None else float(x) for x in (list(p.Ki) + [None] * 6)[:6]])
-        _finite(where, ctx.source, K=K)
+        K = np.array([0.0 if x is None else float(x) for x in (list(getattr(p, f"{values}i")) + [None] * 6)[:6]])
+        _finite(where, ctx.source, **{values: K})
+        if values == "B" and np.any(K < 0):
+            raise InputError(f"{where}: PBUSH {p.pid} has a negative damping B = {K.tolist()}", source=ctx.source)
         if getattr(e, "ocid", -1) not in (None, -1) or any(x not in (None, 0, 0.0) for x in (getattr(e, "si", None) or [])):
             raise InputError(f"{where}: spring offsets OCID/S1-S3 are not supported", source=ctx.source)
         ga, gb = e.nodes[0], e.nodes[1] if len(e.nodes) > 1 else None
@@ -378,7 +385,7 @@ def cbush_blocks(ctx: Context, cards: list, model) -> list[ElementBlock]:
         pieces = {}
         for c in range(6):
             if np.any(Ks[:, c] != 0):
-                pieces[f"K{c + 1}"] = Ks[:, c, None, None] * np.einsum("ei,ej->eij", D[:, c], D[:, c])
+                pieces[f"{values}{c + 1}"] = Ks[:, c, None, None] * np.einsum("ei,ej->eij", D[:, c], D[:, c])
         if not pieces:
             continue
         nodes = np.array([r[1] for r in items])

@@ -2,7 +2,9 @@
 
 A stiffness factor ``f_K`` on a substructure multiplies the moduli of its materials (E and G of a
 MAT1; E1, E2, G12, G1Z, G2Z of a MAT8) or its spring rates (PELAS, CELAS2, PBUSH); a mass factor
-``f_M`` multiplies the densities and non-structural masses (and CONM2 masses and inertias). Every
+``f_M`` multiplies the densities and non-structural masses (and CONM2 masses and inertias); a
+damping factor ``c_<substructure>`` the dampers' B (PDAMP, CDAMP2, PBUSH B1..B6) or CE and CR
+(PVISC). Every
 parameter kind works, as long as it scales all the stiffness (or mass) pieces of a substructure by
 the same factor; a parameter acting on some pieces only (bending alone, say) has no card equivalent
 and raises InputError.
@@ -63,6 +65,74 @@ def substructure_factors(result: BdfResult, values=None, rtol: float = 1e-9) -> 
             fs.append(float(t[0]))
         out[s] = (fs[0], fs[1])
     return out
+
+
+def damping_factors(result: BdfResult, values=None, rtol: float = 1e-9) -> dict[str, float]:
+    """Viscous damping factor of every substructure with dampers (CDAMP1/2, CBUSH B, CVISC).
+
+    Returns
+    -------
+    dict of str to float
+        Relative to the deck's values (:mod:`recalage.io.bdf_dampers`).
+    """
+    model = result.model
+    if not model.c_pieces:
+        return {}
+    theta = model.theta(values).coefficients["C"]
+    out = {}
+    for i, s in enumerate(model.substructures):
+        t = np.array([theta[q] for q, p in enumerate(model.c_pieces) if p.substructure == i])
+        if t.size == 0:
+            continue
+        if np.ptp(t) > rtol * np.abs(t).max() or not np.isfinite(t[0]) or t[0] <= 0:
+            raise InputError(f"substructure '{s}': its dampers are scaled by {np.round(t, 6).tolist()}; no Nastran "
+                             "card expresses that")
+        out[s] = float(t[0])
+    return out
+
+
+DAMPER_PROPERTIES = {"CDAMP1": "PDAMP", "CVISC": "PVISC", "CBUSH": "PBUSH"}
+
+
+def _scale_dampers(bdf, result: BdfResult, changed: dict, next_pid: int, values) -> int:
+    """Multiply the damping of each damper substructure by its factor (cloning a shared property)."""
+    sub_of = {int(e): s for s, ids in result.elements.items() for e in ids}
+    for s, fc in damping_factors(result, values).items():
+        if fc == 1.0:
+            continue
+        mine = [e for e, lab in sub_of.items() if lab == s and e in bdf.elements
+                and bdf.elements[e].type in ("CDAMP1", "CDAMP2", "CVISC", "CBUSH")]
+        done = set()
+        for eid in mine:
+            e = bdf.elements[eid]
+            if e.type == "CDAMP2":
+                e.b *= fc
+                changed[("E", eid)] = e
+                continue
+            pid = int(e.pid)
+            if pid in done:
+                continue
+            users = [k for k, x in bdf.elements.items() if getattr(x, "pid", None) == pid]
+            prop = bdf.properties[pid]
+            if any(sub_of.get(k) != s for k in users):  # shared with another substructure: a clone for this one
+                prop = copy.deepcopy(prop)
+                prop.pid = next_pid
+                bdf.properties[next_pid] = prop
+                next_pid += 1
+                for k in users:
+                    if sub_of.get(k) == s:
+                        bdf.elements[k].pid = prop.pid
+                        changed[("E", k)] = bdf.elements[k]
+            if prop.type == "PDAMP":
+                prop.b *= fc
+            elif prop.type == "PVISC":
+                prop.ce *= fc
+                prop.cr = None if prop.cr is None else prop.cr * fc
+            elif prop.type == "PBUSH":
+                prop.Bi = [None if b is None else b * fc for b in prop.Bi]
+            changed[("P", prop.pid)] = prop
+            done.add(prop.pid)
+    return next_pid
 
 
 def _mids(prop) -> list[int]:
@@ -184,6 +254,7 @@ def _updated_deck(result: BdfResult, values):
                 _scale_nsm(e, fm)
                 changed[("M", mat.mid)] = mat
                 changed[("E", eid)] = e
+    _scale_dampers(bdf, result, changed, next_pid, values)
     return bdf, factors, changed
 
 
@@ -212,6 +283,9 @@ def write_bdf_patch(path: str | os.PathLike, result: BdfResult, values=None) -> 
         for s, (fk, fm) in factors.items():
             if (fk, fm) != (1.0, 1.0):
                 f.write(f"$   substructure {s}: stiffness x {fk:.10g}, mass x {fm:.10g}\n")
+        for s, fc in damping_factors(result, values).items():
+            if fc != 1.0:
+                f.write(f"$   substructure {s}: viscous damping x {fc:.10g}\n")
         for (kind, _), card in sorted(changed.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])):
             card.comment = ""
             f.write(card.write_card(size=16))

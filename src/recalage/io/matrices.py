@@ -6,7 +6,8 @@
   variable) or ``.npy`` (dense).
 - :func:`read_array`: a dense array from ``.npy``, ``.npz``, ``.mat`` or a CSV/whitespace text file
   (one header line allowed, ``#`` comments), with errors naming the file and line.
-- :func:`load_matrix_model`: a :class:`~recalage.model.Model` from K (and M) pieces given by path.
+- :func:`load_matrix_model`: a :class:`~recalage.model.Model` from K (and M, and the damping C
+  and D, whole or per substructure) pieces given by path.
 - :func:`sensors_from_dofs`: sensors on model DOFs given by 1-based indices (as in MATLAB files)
   or by (node, component) labels.
 - :func:`read_modal_arrays`: measured frequencies [Hz] and shapes (sensors x modes) as ModalData.
@@ -235,19 +236,25 @@ def read_dof_labels(path_or_array, n: int | None = None, source: str | None = No
 
 
 def load_matrix_model(k: Mapping[str, object], m=None, *, dof_labels=None, k0=None, m0=None,
-                      parameters=None, name: str = "") -> "object":
+                      parameters=None, name: str = "", c=None, d=None, c0=None, d0=None) -> "object":
     """A Model from matrix files: ``k = {substructure: path}``, ``m`` a path or such a mapping.
 
     Paths may name a variable: ``"pieces.mat:K3"``. ``dof_labels``: array or file (node,
-    component 1..6).
+    component 1..6). ``c`` and ``d``: viscous [N s/m] and structural [N/m] damping matrices,
+    each a path (whole) or a mapping substructure -> path, as ``m``; ``c0``, ``d0`` fixed parts
+    (:func:`recalage.model.from_matrices.model_from_matrices`).
     """
+    def many(v):
+        return None if v is None else ({s: read_matrix(x) for s, x in v.items()} if isinstance(v, Mapping)
+                                       else read_matrix(v))
+
     kp = {s: read_matrix(v) for s, v in k.items()}
-    mp = None if m is None else ({s: read_matrix(v) for s, v in m.items()} if isinstance(m, Mapping)
-                                 else read_matrix(m))
+    mp = many(m)
     n = next(iter(kp.values())).shape[0]
     lab = None if dof_labels is None else read_dof_labels(dof_labels, n)
-    return model_from_matrices(kp, mp, dof_labels=lab, k0=None if k0 is None else read_matrix(k0),
-                               m0=None if m0 is None else read_matrix(m0), parameters=parameters, name=name)
+    one = lambda v: None if v is None else read_matrix(v)  # noqa: E731
+    return model_from_matrices(kp, mp, dof_labels=lab, k0=one(k0), m0=one(m0), parameters=parameters, name=name,
+                               c_pieces=many(c), d_pieces=many(d), c0=one(c0), d0=one(d0))
 
 
 def sensors_from_dofs(model, dofs, *, one_based: bool = True, labels=None, source: str | None = None) -> Sensors:

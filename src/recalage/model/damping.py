@@ -104,7 +104,8 @@ def with_rayleigh(model: Model, alpha: float, beta: float, *, bounds_alpha=None,
     Returns
     -------
     Model
-        With ``c_pieces`` = (M pieces, K pieces) and parameters ``alpha`` and ``beta``.
+        With ``c_pieces`` = (its own damper pieces, M pieces, K pieces) and parameters ``alpha``
+        and ``beta``.
     """
     names = {p.name for p in model.parameters}
     for n in ("alpha", "beta"):
@@ -112,19 +113,18 @@ def with_rayleigh(model: Model, alpha: float, beta: float, *, bounds_alpha=None,
             raise InputError(f"parameter '{n}' exists already")
     if substructure is not None:
         model.substructure_index(substructure)
-    if model.c_pieces:
-        raise InputError("add Rayleigh damping before any discrete damper")
     bounds_alpha = bounds_alpha or (0.0, 100 * alpha if alpha > 0 else 1.0)
     bounds_beta = bounds_beta or (0.0, 100 * beta if beta > 0 else 1.0)
     nm = len(model.m_pieces)
     params = list(model.parameters) + [Parameter("alpha", float(alpha), *bounds_alpha, "property", substructure, "1/s"),
                                        Parameter("beta", float(beta), *bounds_beta, "property", substructure, "s")]
     ia, ib = len(params) - 2, len(params) - 1
-    terms = list(model.terms) + _copied_terms(model, "M", "C") + _copied_terms(model, "K", "C", nm)
-    terms.append(Term("C", np.arange(nm), np.array([ia])))
-    terms.append(Term("C", np.arange(nm, nm + len(model.k_pieces)), np.array([ib])))
-    c_pieces = tuple(Piece(p.name + "/rayleigh", p.substructure, p.matrix, p.stack)
-                     for p in model.m_pieces + model.k_pieces)
+    off = len(model.c_pieces)  # after the dampers a deck or a file gave
+    terms = list(model.terms) + _copied_terms(model, "M", "C", off) + _copied_terms(model, "K", "C", off + nm)
+    terms.append(Term("C", np.arange(off, off + nm), np.array([ia])))
+    terms.append(Term("C", np.arange(off + nm, off + nm + len(model.k_pieces)), np.array([ib])))
+    c_pieces = tuple(model.c_pieces) + tuple(Piece(p.name + "/rayleigh", p.substructure, p.matrix, p.stack)
+                                             for p in model.m_pieces + model.k_pieces)
     return dataclasses.replace(model, parameters=tuple(params), terms=tuple(terms), c_pieces=c_pieces)
 
 

@@ -45,6 +45,17 @@ def _as_csr(name: str, a, n: int | None) -> sp.csr_matrix:
     return m
 
 
+def _check_dissipative(name: str, a: sp.csr_matrix) -> None:
+    """A damping matrix must not create energy: no negative diagonal entry, and (up to 2000 DOF,
+    where a dense check is cheap) no negative eigenvalue below round-off."""
+    if not a.nnz:
+        return
+    scale = abs(a).max()
+    if np.any(a.diagonal() < -1e-12 * scale) or (
+            a.shape[0] <= 2000 and np.linalg.eigvalsh(a.toarray())[0] < -1e-8 * scale):
+        raise InputError(f"matrix '{name}' is not positive semi-definite: a damping matrix dissipates energy")
+
+
 def dof_map_from_labels(n: int, dof_labels=None) -> DofMap:
     """DofMap of a matrix model: labels (n, 2) = (node id, component 0..5); T a permutation (identity when sorted)."""
     if dof_labels is None:
@@ -71,7 +82,8 @@ def dof_map_from_labels(n: int, dof_labels=None) -> DofMap:
 
 
 def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_labels=None, k0=None, m0=None,
-                        parameters=None, name: str = "") -> Model:
+                        parameters=None, name: str = "", c_pieces=None, d_pieces=None, c0=None,
+                        d0=None) -> Model:
     """Affine model from matrix pieces.
 
     Parameters
@@ -88,8 +100,17 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
     parameters : sequence of ParameterSpec, optional
         Specs of kind ``stiffness_factor`` or ``mass_factor`` (names, values, bounds); an empty
         sequence for none. Default (None): ``K_<sub>`` for every K piece and ``M_<sub>`` for every
-        M piece of a dict. The strings "factors" and "none" (deprecated) mean None and ().
+        M piece of a dict, and ``c_<sub>`` / ``d_<sub>`` for every damping piece (bounds [0.1, 10];
+        a whole damping matrix is substructure ``"damping"``, with its factor: the damping is what a
+        test corrects most). A spec with ``matrix="C"`` or ``"D"`` is a factor on that damping piece
+        (with a list, damping pieces no spec names keep their values). The strings "factors" and
+        "none" (deprecated) mean None and ().
     name : str
+    c_pieces, d_pieces : mapping of str to matrix, or one matrix, optional
+        Viscous damping C [N s/m] and structural damping D [N/m] (the imaginary part of the
+        complex stiffness, e.g. Nastran's K4 or G K) per substructure, or whole.
+    c0, d0 : matrix, optional
+        Fixed damping parts (substructure ``"fixed"``).
 
     Returns
     -------
@@ -114,7 +135,22 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
     fixed_m = _as_csr("M0", m0, n) if m0 is not None else None
     if not M and fixed_m is None:
         raise InputError("a mass matrix is needed (m_pieces or m0)")
-    subs = list(dict.fromkeys(list(K) + list(M) + (["fixed"] if fixed_k is not None or fixed_m is not None else [])))
+    damp = {}
+    for fam, pieces, fixed in (("C", c_pieces, c0), ("D", d_pieces, d0)):
+        if pieces is None:
+            dd = {}
+        elif isinstance(pieces, Mapping):
+            if not pieces:
+                raise InputError(f"{fam.lower()}_pieces is an empty mapping")
+            dd = {str(s): _as_csr(f"{fam} {s}", a, n) for s, a in pieces.items()}
+        else:
+            dd = {"damping": _as_csr(fam, pieces, n)}
+        for s, a in dd.items():
+            _check_dissipative(f"{fam} {s}", a)
+        damp[fam] = (dd, None if fixed is None else _as_csr(f"{fam}0", fixed, n))
+    any_fixed = fixed_k is not None or fixed_m is not None or any(f is not None for _, f in damp.values())
+    subs = list(dict.fromkeys(list(K) + list(M) + [s for dd, _ in damp.values() for s in dd]
+                              + (["fixed"] if any_fixed else [])))
     idx = {s: i for i, s in enumerate(subs)}
     kp = [Piece(f"{s}/matrix/K", idx[s], a) for s, a in K.items()]
     mp = [Piece(f"{s}/matrix/M", idx[s], a) for s, a in M.items()]
@@ -122,18 +158,28 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
         kp.append(Piece("fixed/matrix/K", idx["fixed"], fixed_k))
     if fixed_m is not None:
         mp.append(Piece("fixed/matrix/M", idx["fixed"], fixed_m))
+    dp = {}
+    for fam, (dd, fixed) in damp.items():
+        dp[fam] = [Piece(f"{s}/matrix/{fam}", idx[s], a) for s, a in dd.items()]
+        if fixed is not None:
+            dp[fam].append(Piece(f"fixed/matrix/{fam}", idx["fixed"], fixed))
     dofmap = dof_map_from_labels(n, dof_labels)
     parameters = legacy_parameters(parameters)
     if parameters is None:
         specs = ([ParameterSpec(f"K_{s}", s, "stiffness_factor") for s in K]
-                 + ([] if whole_mass else [ParameterSpec(f"M_{s}", s, "mass_factor") for s in M]))
+                 + ([] if whole_mass else [ParameterSpec(f"M_{s}", s, "mass_factor") for s in M])
+                 + [ParameterSpec(f"{fam.lower()}_{s}", s, "stiffness_factor", matrix=fam, lower=0.1, upper=10.0)
+                    for fam, (dd, _) in damp.items() for s in dd])
     else:
         specs = list(parameters)
     params, terms = [], []
     for j, spec in enumerate(specs):
         if spec.kind not in ("stiffness_factor", "mass_factor"):
             raise InputError(f"parameter '{spec.name}': a matrix model takes factors only, not '{spec.kind}'")
-        pieces = kp if spec.kind == "stiffness_factor" else mp
+        fam = spec.matrix or ("K" if spec.kind == "stiffness_factor" else "M")
+        if fam not in ("K", "M", "C", "D"):
+            raise InputError(f"parameter '{spec.name}': matrix '{fam}' is not K, M, C or D")
+        pieces = {"K": kp, "M": mp, **dp}[fam]
         sel = [q for q, p in enumerate(pieces) if subs[p.substructure] == spec.substructure and
                not p.name.startswith("fixed/")]
         if not sel:
@@ -141,12 +187,11 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
 
             near = difflib.get_close_matches(spec.substructure, subs, n=3)
             raise InputError(f"parameter '{spec.name}': substructure '{spec.substructure}' has no "
-                             f"{'K' if spec.kind == 'stiffness_factor' else 'M'} piece"
-                             + (f"; did you mean {near}?" if near else ""))
+                             f"{fam} piece" + (f"; did you mean {near}?" if near else ""))
         v = 1.0 if spec.value is None else float(spec.value)
         lo = v / 100 if spec.lower is None else float(spec.lower)
         hi = v * 100 if spec.upper is None else float(spec.upper)
         params.append(Parameter(spec.name, v, lo, hi, spec.kind, spec.substructure, spec.unit))
-        terms.append(Term("K" if spec.kind == "stiffness_factor" else "M", np.asarray(sel), np.array([j]),
-                          np.array([1.0]), np.array([spec.exponent])))
-    return Model(dofmap, tuple(kp), tuple(mp), tuple(params), tuple(terms), tuple(subs), None, name)
+        terms.append(Term(fam, np.asarray(sel), np.array([j]), np.array([1.0]), np.array([spec.exponent])))
+    return Model(dofmap, tuple(kp), tuple(mp), tuple(params), tuple(terms), tuple(subs), None, name,
+                 c_pieces=tuple(dp["C"]), d_pieces=tuple(dp["D"]))
