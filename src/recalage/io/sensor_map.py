@@ -281,7 +281,9 @@ def modal_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | N
     sens = Sensors(np.array(labels), np.array(nodes, dtype=np.int64), dirs, np.array(rot))
     shapes = np.array(rows)
     try:
+        zeta = np.array([m.damping_ratio for m in ms])
         return ModalData(np.array([m.frequency_hz for m in ms]), shapes, sens,
-                         mode_labels=np.array([str(m.number) for m in ms]), weights=weights, quantity=q.pop())
+                         mode_labels=np.array([str(m.number) for m in ms]), weights=weights, quantity=q.pop(),
+                         damping_ratios=zeta if np.any(zeta != 0) or cplx else None)
     except InputError as exc:
         raise InputError(str(exc), source=source) from None

@@ -713,17 +713,18 @@ def write_uff(path: str | os.PathLike, modal, node_xyz: dict | None = None, *, m
     sets = [pyuff.prepare_15(node_nums=nodes.astype(int), def_cs=np.zeros(len(nodes), int),
                              disp_cs=np.zeros(len(nodes), int), color=np.ones(len(nodes), int),
                              x=xyz[:, 0], y=xyz[:, 1], z=xyz[:, 2])]
+    zeta = np.zeros(modal.n_modes) if getattr(modal, "damping_ratios", None) is None else modal.damping_ratios
     for j in range(modal.n_modes):
         r = {f"r{c + 1}": vals[:, c, j] for c in range(npn)}
         common = dict(id1=f"recalage mode {modal.mode_labels[j]}", model_type=1, data_ch=3, spec_data_type=spec,
                       n_data_per_node=npn, load_case=1, mode_n=j + 1, node_nums=nodes.astype(int), **r)
-        if cplx:
-            sets.append(pyuff.prepare_55(analysis_type=3, data_type=5,
-                                         eig=complex(0.0, 2 * np.pi * modal.frequencies_hz[j]),
+        if cplx:  # the pole lambda = -zeta w + i w sqrt(1 - zeta^2), |lambda| = w (what the reader inverts)
+            w, z = 2 * np.pi * modal.frequencies_hz[j], float(zeta[j])
+            sets.append(pyuff.prepare_55(analysis_type=3, data_type=5, eig=complex(-z * w, w * np.sqrt(1 - z * z)),
                                          modal_a=0j, modal_b=0j, **common))
         else:
             sets.append(pyuff.prepare_55(analysis_type=2, data_type=2, freq=float(modal.frequencies_hz[j]),
-                                         modal_m=0.0, modal_damp_vis=0.0, modal_damp_his=0.0, **common))
+                                         modal_m=0.0, modal_damp_vis=float(zeta[j]), modal_damp_his=0.0, **common))
     return write_sets(path, sets)
 
 

@@ -155,6 +155,11 @@ class ModalData:
         Standard deviation of each reading's noise, in the units of ``shapes`` (from a test that
         gives it, e.g. repeated runs); used by the noise floor and the parameter intervals
         (:mod:`recalage.cre.noise`).
+    damping_ratios : ndarray, shape (n_modes,), optional
+        Identified viscous damping ratio zeta of each mode (UFF 55 complex modes: -Re(lambda) /
+        |lambda|), in [0, 1); ``frequencies_hz`` are then the undamped ones, |lambda| / 2 pi.
+        Kept for the FRF side (modal damping of a modal-superposition model); the free-vibration
+        CRE does not use it.
     """
 
     frequencies_hz: np.ndarray
@@ -164,6 +169,7 @@ class ModalData:
     weights: np.ndarray | None = None
     quantity: str = "displacement"
     std: np.ndarray | None = None
+    damping_ratios: np.ndarray | None = None
 
     def __post_init__(self):
         f = check_array("frequencies_hz", self.frequencies_hz, (None,), "fiu").astype(float)
@@ -202,6 +208,13 @@ class ModalData:
             if not np.all(np.isfinite(sd)) or np.any(sd < 0):
                 raise InputError("array 'std' must hold finite, non-negative standard deviations")
             object.__setattr__(self, "std", sd)
+        if self.damping_ratios is not None:
+            z = check_array("damping_ratios", self.damping_ratios, (n,), "fiu").astype(float)
+            bad = ~np.isfinite(z) | (z < 0) | (z >= 1)
+            if np.any(bad):
+                j = int(np.argmax(bad))
+                raise InputError(f"mode {j + 1} has the damping ratio {z[j]:g}, outside [0, 1)")
+            object.__setattr__(self, "damping_ratios", z)
 
     @property
     def n_modes(self) -> int:
@@ -251,6 +264,44 @@ class ModalData:
         with np.errstate(over="ignore", under="ignore"):
             return ldexp(s, -e1[None, :]), np.ldexp(1.0, e0 + e1)
 
+    @property
+    def complex(self) -> bool:
+        """True when the shapes are complex (damped, identified modes)."""
+        return bool(np.iscomplexobj(self.shapes))
+
+    def complexity(self) -> np.ndarray:
+        """Modal phase collinearity (MPC) of each shape, in [0, 1]: 1 for a normal (real up to a
+        global phase) shape, 0 for a circular one; shape (n_modes,). Real shapes give 1.
+
+        MPC = ((s_xx - s_yy)^2 + 4 s_xy^2) / (s_xx + s_yy)^2 with s the second moments of the
+        real (x) and imaginary (y) parts of the shape (Pappa's modal phase collinearity).
+        """
+        x, y = self.shapes.real, (self.shapes.imag if self.complex else np.zeros_like(self.shapes))
+        sxx, syy, sxy = (x * x).sum(0), (y * y).sum(0), (x * y).sum(0)
+        return ((sxx - syy) ** 2 + 4 * sxy**2) / (sxx + syy) ** 2
+
+    def realised(self) -> "ModalData":
+        """Real shapes for the free-vibration CRE: each complex shape turned by the global phase
+        that makes it most real (the principal axis of its points in the complex plane), then its
+        real part. The damping ratios and the other fields are kept; real data are returned as
+        they are.
+
+        Examples
+        --------
+        >>> s = Sensors(["a", "b"], [1, 2], [[0, 1, 0], [0, 1, 0]])
+        >>> d = ModalData([10.0], np.array([[1.0], [-2.0]]) * np.exp(0.7j), s, damping_ratios=[0.02])
+        >>> np.round(d.realised().shapes.ravel(), 12), d.complexity().round(12)
+        (array([-1.,  2.]), array([1.]))
+        """
+        if not self.complex:
+            return self
+        s = self.shapes
+        # the phase t maximising |Re(e^{-it} s)|^2: half the argument of sum s^2
+        t = 0.5 * np.angle((s * s).sum(axis=0))
+        r = (s * np.exp(-1j * t)[None, :]).real
+        sign = np.sign(r[np.argmax(np.abs(r), axis=0), np.arange(r.shape[1])])  # largest component positive
+        return dataclasses.replace(self, shapes=r * np.where(sign == 0, 1.0, sign)[None, :])
+
     # ------------------------------------------------------------ edits return new objects
     def remove_sensors(self, labels) -> "ModalData":
         """A copy without the given channels."""
@@ -288,4 +339,5 @@ class ModalData:
         idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
         return dataclasses.replace(self, frequencies_hz=self.frequencies_hz[idx], shapes=self.shapes[:, idx],
                                    mode_labels=self.mode_labels[idx], weights=self.weights[idx],
-                                   std=None if self.std is None else self.std[:, idx])
+                                   std=None if self.std is None else self.std[:, idx],
+                                   damping_ratios=None if self.damping_ratios is None else self.damping_ratios[idx])
