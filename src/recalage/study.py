@@ -34,13 +34,14 @@ FREQUENCY_UNITS = ("Hz", "rad/s")
 #: valid keys of each table (None: free-form table)
 SCHEMA: dict[str, dict[str, Any]] = {
     "": {"study": dict, "model": dict, "test": dict, "sensors": dict, "parameters": list, "settings": dict,
-         "outputs": dict, "compute": dict},
+         "outputs": dict, "compute": dict, "frequencies": dict, "damping": dict},
     "study": {"name": str, "description": str},
     "model": {"source": str, "path": str, "example": str, "substructures": dict, "mass": str, "spc_id": int,
-              "length_unit": str, "k": (dict, str), "m": (dict, str), "k0": str, "m0": str, "dof_labels": str},
+              "length_unit": str, "k": (dict, str), "m": (dict, str), "k0": str, "m0": str, "dof_labels": str,
+              "dampers": str, "c": (dict, str), "d": (dict, str), "c0": str, "d0": str},
     "test": {"source": str, "path": str, "geometry": str, "frequencies": (str, list), "shapes": str,
              "sensors": str, "dofs": (str, list), "quantity": str, "length_unit": str, "frequency_unit": str,
-             "example": str, "strict": bool},
+             "example": str, "strict": bool, "data": str, "frf": str, "excitations": str, "estimator": str},
     "sensors": {"mapping": str, "tolerance": (float, int), "node_map": dict, "channels": list, "exclude": list,
                 "rotations": bool, "drop_unobservable": bool},
     "parameters": {"name": str, "substructure": str, "kind": str, "property": str, "pieces": list,
@@ -50,16 +51,20 @@ SCHEMA: dict[str, dict[str, Any]] = {
     "outputs": {"directory": str, "json": bool, "csv": bool, "vtk": bool, "bdf_patch": bool, "figures": bool},
     "compute": {"scheduler": str, "workers": int, "threads_per_worker": int, "memory_limit": str},
 }
+from .frf_study import DAMPING_SCHEMA, FREQUENCY_SCHEMA  # noqa: E402 - the FRF tables (io/frf_study.py)
+
+SCHEMA["frequencies"] = FREQUENCY_SCHEMA
+SCHEMA["damping"] = DAMPING_SCHEMA
 CHANNEL_KEYS = {"node": int, "direction": (str, list), "label": str}
 
 #: keys that apply only to some sources (a key of another source is an error naming it)
 SOURCE_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
-    "model": {"bdf": ("path", "substructures", "mass", "spc_id"),
-              "matrices": ("k", "m", "k0", "m0", "dof_labels"),
+    "model": {"bdf": ("path", "substructures", "mass", "spc_id", "dampers"),
+              "matrices": ("k", "m", "k0", "m0", "dof_labels", "c", "d", "c0", "d0"),
               "example": ("example",)},
-    "test": {"uff": ("path", "geometry", "frequency_unit", "strict"),
+    "test": {"uff": ("path", "geometry", "frequency_unit", "strict", "data"),
              "npz": ("path", "frequency_unit"),
-             "csv": ("frequencies", "shapes", "sensors", "dofs", "frequency_unit"),
+             "csv": ("frequencies", "shapes", "sensors", "dofs", "frequency_unit", "frf", "excitations", "estimator"),
              "example": ("example",)},
     # the test-node -> FE-node mapping exists for UFF tests only (csv/npz name FE nodes or DOFs)
     "sensors": {"uff": ("mapping", "tolerance", "node_map", "channels", "rotations")},
@@ -135,7 +140,8 @@ class Study:
     source : Path
         The study file.
     model : Model
-    data : ModalData
+    data : ModalData or FRFData
+        Modes, or FRFs (a dataset 58 file, an FRF npz/csv) with the ``[frequencies]`` selection applied.
     settings : StudySettings
     output_dir : Path
     outputs : dict
@@ -178,6 +184,15 @@ class _Ctx:
 
     def err(self, msg: str) -> InputError:
         return InputError(msg, source=str(self.path))
+
+    def uff(self, path: Path, strict: bool):
+        """The UFF file read once (the FRF check and the modes both look at it)."""
+        from .uff import read_uff
+
+        cache = self.__dict__.setdefault("_uff", {})
+        if (path, strict) not in cache:
+            cache[(path, strict)] = read_uff(path, strict=strict)
+        return cache[(path, strict)]
 
     def resolve(self, p: str, key: str) -> Path:
         """The file a path key names (relative to the study file): an existing regular file."""
@@ -320,8 +335,10 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
             for k, v in subs.items():
                 if not isinstance(v, list) or not all(isinstance(x, int) for x in v):
                     raise ctx.err(f"model.substructures.{k} must be an array of element ids")
+        dampers = _choice(ctx, m.get("dampers", "factors"), ("factors", "fixed", "none"), "model.dampers")
         bdf = read_bdf(ctx.resolve(m["path"], "model.path"), substructures=subs, spc_id=m.get("spc_id"),
-                       mass=m.get("mass"), parameters=_parameter_specs(ctx, params) if params else None)
+                       mass=m.get("mass"), parameters=_parameter_specs(ctx, params) if params else None,
+                       dampers=dampers)
         model = bdf.model
     elif src == "matrices":
         if "k" not in m or "m" not in m and "m0" not in m:
@@ -344,11 +361,23 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
                 mat(m["m"], "model.m")
         n = next(iter(kp.values())).shape[0]
         lab = None if "dof_labels" not in m else read_dof_labels(ctx.resolve(m["dof_labels"], "model.dof_labels"), n)
-        model = model_from_matrices(kp, mp, dof_labels=lab,
-                                    k0=mat(m["k0"], "model.k0") if "k0" in m else None,
-                                    m0=mat(m["m0"], "model.m0") if "m0" in m else None,
-                                    parameters=_parameter_specs(ctx, params) if params else None,
-                                    name=Path(ctx.path).stem)
+        def damping(key):  # model.c / model.d: one file (whole) or a table substructure -> file
+            if key not in m:
+                return None
+            v = m[key]
+            return {s: mat(x, f"model.{key}.{s}") for s, x in v.items()} if isinstance(v, dict) else \
+                mat(v, f"model.{key}")
+
+        try:
+            model = model_from_matrices(kp, mp, dof_labels=lab,
+                                        k0=mat(m["k0"], "model.k0") if "k0" in m else None,
+                                        m0=mat(m["m0"], "model.m0") if "m0" in m else None,
+                                        parameters=_parameter_specs(ctx, params) if params else None,
+                                        name=Path(ctx.path).stem, c_pieces=damping("c"), d_pieces=damping("d"),
+                                        c0=mat(m["c0"], "model.c0") if "c0" in m else None,
+                                        d0=mat(m["d0"], "model.d0") if "d0" in m else None)
+        except InputError as exc:
+            raise exc if exc.source else ctx.err(f"[model]: {exc}") from None
     else:
         from .examples.registry import load_example
 
@@ -499,6 +528,118 @@ def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarr
     return freqs, shapes, sensors, std
 
 
+def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, strict: bool, unit: str,
+              fscale: float):
+    """FRFData when the test holds FRFs (a UFF with datasets 58, an FRF npz, a csv with ``test.frf``,
+    an FRF example), otherwise None (modes: read by :func:`_load_test`)."""
+    import dataclasses as dc
+
+    from ..measurement.frf_data import FRFData
+    from .frf_files import read_frf_csv, read_frf_npz
+
+    quantity = t.get("quantity")
+    if src == "example":
+        if example is None or not isinstance(example.data, FRFData):
+            return None
+        if quantity is not None and quantity != example.data.quantity:
+            raise ctx.err(f"test.quantity = '{quantity}' but the example's FRFs are {example.data.quantity} per force")
+        return example.data
+    if src == "uff":
+        if "path" not in t:
+            raise ctx.err("test.path is required for source = 'uff'")
+        content = ctx.uff(ctx.resolve(t["path"], "test.path"), bool(strict))
+        has_frf = any(f.func_type == 4 for f in content.functions)
+        kind = _choice(ctx, t["data"], ("modes", "frf"), "test.data") if "data" in t else None
+        if kind is None and has_frf and content.modes:
+            raise ctx.err(f"the test file holds modes (dataset 55) and FRFs (dataset 58): set test.data = \"modes\" "
+                          "or \"frf\"")
+        if kind == "frf" and not has_frf:
+            raise ctx.err("test.data = \"frf\" but the test file has no FRF (dataset 58 of function type 4)")
+        if kind == "modes" or not has_frf:
+            return None
+        if sens.get("channels"):
+            raise ctx.err("sensors.channels applies to modes; an FRF file names its channels (response node and "
+                          "direction of each dataset 58)")
+        if content.units is not None and content.units.get("length"):
+            f = float(content.units["length"])
+            if abs(f / LENGTH_UNITS[unit] - 1) > 1e-6:
+                raise ctx.err(f"units do not match: the test file's dataset 164 gives lengths in units of {f:g} m, "
+                              f"but test.length_unit = '{unit}'")
+        node_map = {}
+        for k, v in sens.get("node_map", {}).items():
+            try:
+                node_map[int(k)] = int(v)
+            except (TypeError, ValueError):
+                raise ctx.err(f"sensors.node_map: '{k}' = {v!r} must map a test node id to an FE node id") from None
+        mapping = _choice(ctx, sens.get("mapping", "id"), ("id", "nearest"), "sensors.mapping")
+        if "tolerance" in sens and not sens["tolerance"] > 0:
+            raise ctx.err(f"sensors.tolerance = {sens['tolerance']} must be a positive distance")
+        geometry = ctx.uff(ctx.resolve(t["geometry"], "test.geometry"), bool(strict)) if "geometry" in t else None
+        from .uff_frf import frf_data_from_uff
+
+        try:
+            return frf_data_from_uff(content, bdf if bdf is not None else model, mapping=mapping,
+                                     tolerance=sens.get("tolerance"), node_map=node_map or None, geometry=geometry,
+                                     quantity=quantity)
+        except InputError as exc:
+            raise InputError(f"{exc} (study {ctx.path.name}, [test]/[sensors])") from None
+    if src == "npz":
+        if "path" not in t:
+            raise ctx.err("test.path is required for source = 'npz'")
+        p = ctx.resolve(t["path"], "test.path")
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                names = set(z.files)
+        except Exception as exc:  # noqa: BLE001 - read again (and reported) by the modal reader
+            raise InputError(f"cannot read: {exc}", source=str(p)) from None
+        if not names & {"frf", "frf_magnitude", "frf_phase_deg"}:
+            return None
+        data = read_frf_npz(p, model, quantity=quantity)
+    elif src == "csv":
+        if "frf" not in t:
+            for k in ("excitations", "estimator"):
+                if k in t:
+                    raise ctx.err(f"key 'test.{k}' applies to FRF tests only (test.frf = \"file.csv\")")
+            return None
+        for k in ("frequencies", "shapes"):
+            if k in t:
+                raise ctx.err(f"test.{k} is for modes; an FRF csv (test.frf) carries its own frequency lines")
+        if "excitations" not in t:
+            raise ctx.err("an FRF csv needs test.excitations (a file: 'label, node, direction' per force point)")
+        if "sensors" in t:
+            sensors = _read_sensor_table(ctx, ctx.resolve(t["sensors"], "test.sensors"))
+        elif "dofs" in t:
+            from .matrices import read_array, sensors_from_dofs
+
+            if isinstance(t["dofs"], list):
+                dofs, dsrc = _number_list(ctx, t["dofs"], "test.dofs", integer=True), str(ctx.path)
+            else:
+                dsrc = ctx.resolve(t["dofs"], "test.dofs")
+                dofs = read_array(dsrc)
+            sensors = sensors_from_dofs(model, np.asarray(dofs), source=str(dsrc))
+        else:
+            raise ctx.err("the FRF csv needs test.sensors (a file) or test.dofs (1-based indices)")
+        excitations = _read_sensor_table(ctx, ctx.resolve(t["excitations"], "test.excitations"))
+        est = _choice(ctx, t.get("estimator", "unknown"), ("H1", "H2", "Hv", "unknown"), "test.estimator")
+        data = read_frf_csv(ctx.resolve(t["frf"], "test.frf"), sensors, excitations,
+                            quantity=quantity or "displacement", estimator=est)
+    else:
+        return None
+    if fscale != 1.0:
+        data = dc.replace(data, frequencies_hz=data.frequencies_hz * fscale)
+    if bdf is not None:  # directions given in basic axes -> the grids' displacement axes
+        def to_cd(s):
+            fr = bdf.node_frames[bdf.model.dofmap.node_index(s.nodes)]
+            return s if np.allclose(fr, np.eye(3)) else dc.replace(s, directions=np.einsum("nji,nj->ni", fr,
+                                                                                             s.directions))
+        data = dc.replace(data, sensors=to_cd(data.sensors), excitations=to_cd(data.excitations))
+    from .sensor_map import check_duplicates
+
+    for s in (data.sensors, data.excitations):
+        check_duplicates(s.nodes, s.directions, s.rotational, s.labels, str(ctx.path))
+    return data
+
+
 def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: str,
                strict: bool | None = None, drop_unobservable: bool | None = None) -> ModalData:
     from .io.matrices import read_array, read_modal_arrays, sensors_from_dofs
@@ -532,13 +673,13 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
     if "strict" in t and src != "uff":
         raise ctx.err(f"test.strict applies to source = 'uff' only (test.source = '{src}')")
     strict = bool(t.get("strict", False)) if strict is None else bool(strict)
-    if src == "example":
+    frf = _frf_test(ctx, t, sens, src, model, bdf, example, strict, unit, fscale)
+    if frf is not None:
+        data = frf
+    elif src == "example":
         if example is None or example.data is None:
             raise ctx.err("test.source = 'example' needs model.source = 'example' with test data")
         data = example.data
-        if not hasattr(data, "shapes"):
-            raise ctx.err(f"test.source = 'example': example '{example.name}' holds FRFs, which a study file "
-                          f"cannot use yet; run 'recalage run example:{example.name}'")
         if "quantity" in t and t["quantity"] != data.quantity:
             raise ctx.err(f"test.quantity = '{t['quantity']}' but the example's modes are in {data.quantity}")
     elif src == "uff":
@@ -547,7 +688,7 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
 
         if "path" not in t:
             raise ctx.err("test.path is required for source = 'uff'")
-        content = read_uff(ctx.resolve(t["path"], "test.path"), strict=strict)
+        content = ctx.uff(ctx.resolve(t["path"], "test.path"), strict)
         if content.units is not None and content.units.get("length"):
             f = float(content.units["length"])
             if abs(f / LENGTH_UNITS[unit] - 1) > 1e-6:
@@ -624,6 +765,11 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
 
         check_duplicates(data.sensors.nodes, data.sensors.directions, data.sensors.rotational,
                          data.sensors.labels, str(ctx.path))
+    if hasattr(data, "n_excitations"):
+        bad_exc = data.excitations.unobservable(model.dofmap)
+        if bad_exc:
+            label, why = bad_exc[0]
+            raise ctx.err(f"[test]: excitation '{label}': {why}; an FRF needs its force on a free DOF of the model")
     if sens.get("exclude"):
         try:
             data = data.remove_sensors([str(x) for x in sens["exclude"]])
@@ -696,7 +842,7 @@ def check_keys(doc: dict, source: str | os.PathLike = "study.toml") -> None:
     """
     ctx = _Ctx(Path(source))
     _check_table(ctx, doc, SCHEMA[""], "")
-    for key in ("study", "model", "test", "sensors", "settings", "outputs", "compute"):
+    for key in ("study", "model", "test", "sensors", "settings", "outputs", "compute", "frequencies", "damping"):
         _check_table(ctx, doc.get(key, {}), SCHEMA[key], key)
     for i, e in enumerate(doc.get("parameters", [])):
         if not isinstance(e, dict):
@@ -752,13 +898,34 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
         raise ctx.err("the [test] table is required")
     params = doc.get("parameters")
     model, bdf, example, unit = _load_model(ctx, doc["model"], params)
+    if doc.get("damping"):
+        from .frf_study import apply_damping
+
+        model = apply_damping(ctx.err, model, doc["damping"])
+        if bdf is not None:
+            bdf = dataclasses.replace(bdf, model=model)
     try:
         check_parameters(model)
     except ModelError as exc:
         raise ctx.err(f"[[parameters]] {exc}") from None
     data = _load_test(ctx, doc["test"], doc.get("sensors", {}), model, bdf, example, unit, strict=strict,
                       drop_unobservable=drop_unobservable)
-    settings = _settings(ctx, doc.get("settings", {}), data.n_modes)
+    frf = hasattr(data, "n_excitations")
+    if frf:
+        from .frf_study import select_lines
+
+        for k in ("modes", "weights"):
+            if k in doc.get("settings", {}):
+                raise ctx.err(f"settings.{k} applies to modes; an FRF study chooses its lines in [frequencies] "
+                              f"({'select' if k == 'modes' else 'weights'} = ...)")
+        data = select_lines(ctx.err, data, doc.get("frequencies", {}))
+    elif "frequencies" in doc:
+        raise ctx.err("the [frequencies] table applies to FRF tests (dataset 58, an FRF npz or csv); this test "
+                      "has modes (use settings.modes)")
+    for k in ("r_force", "damping_weight"):
+        if not frf and k in doc.get("settings", {}):
+            raise ctx.err(f"settings.{k} applies to FRF tests only")
+    settings = _settings(ctx, doc.get("settings", {}), data.n_freq if frf else data.n_modes)
     if settings.modes is not None:
         data = data.select_modes(np.asarray(settings.modes) - 1)
     if settings.weights is not None:
@@ -842,9 +1009,8 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
     ex = load_example(name)
     if ex.data is None:
         raise InputError(f"example '{name}' has no test data to export")
-    if not hasattr(ex.data, "shapes"):
-        raise InputError(f"example '{name}' holds FRFs, which a study file cannot export yet; "
-                         f"run it as 'recalage run example:{name} --out DIR'")
+    if hasattr(ex.data, "n_excitations"):
+        return _export_frf_example(ex, Path(directory), force)
     d = Path(directory)
     if d.exists() and not d.is_dir():
         raise InputError("is an existing file; give a directory to export into", source=str(d))
@@ -873,6 +1039,50 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
         "[settings]",
     ]
     for k in ("r", "gamma", "norm", "delta", "xi_0", "max_iterations", "min_progress"):
+        lines.append(f"{k} = {_toml_value(getattr(settings, k))}")
+    lines += ["", "[outputs]", 'directory = "results"', "json = true", "csv = true", "vtk = true", ""]
+    write_text(d / "study.toml", "\n".join(lines))
+    return [d / "study.toml", d / "test.npz", d / "test.uff"]
+
+
+def _export_frf_example(ex, d: Path, force: bool) -> list[Path]:
+    """An FRF example as study.toml, test.npz (every measured line, exact, with the noise std) and
+    test.uff (the same FRFs as UFF 15 + 58); ``[frequencies] select = "auto"`` picks the example's lines."""
+    from .atomic import write_text
+    from .frf_files import write_frf_npz
+    from .uff_frf import write_frf_uff
+
+    names = ("study.toml", "test.npz", "test.uff")
+    if d.exists() and not d.is_dir():
+        raise InputError("is an existing file; give a directory to export into", source=str(d))
+    there = [n for n in names if (d / n).exists()]
+    if there and not force:
+        raise InputError(f"{', '.join(there)} already there; not overwritten (give --force to replace them)",
+                         source=str(d))
+    d.mkdir(parents=True, exist_ok=True)
+    full = ex.measured if ex.measured is not None else ex.data
+    write_frf_npz(d / "test.npz", full)
+    dm = ex.model.dofmap
+    nodes = np.unique(np.concatenate([full.sensors.nodes, full.excitations.nodes]))
+    write_frf_uff(d / "test.uff", full, {int(n): dm.coords[dm.node_index(n)[0]] for n in nodes})
+    up = ex.update
+    settings = StudySettings() if up is None else StudySettings(delta=up.delta, xi_0=up.xi_0,
+                                                                max_iterations=up.max_iterations,
+                                                                min_progress=up.min_progress,
+                                                                cumulative=up.cumulative, prune=up.prune)
+    lines = [
+        f"# recalage study: example '{ex.name}' ({ex.description})",
+        "# Edit the sources to use your own model and test; see docs/study-file.md (FRF studies).",
+        "", "[study]", f"name = {_toml_value(ex.name)}", "",
+        "[model]", 'source = "example"', f"example = {_toml_value(ex.name)}", 'length_unit = "m"', "",
+        "[test]", 'source = "npz"            # exact FRFs with their noise std; test.uff holds the same (UFF 15 + 58)',
+        'path = "test.npz"', f"quantity = {_toml_value(full.quantity)}", 'length_unit = "m"', "",
+        "[frequencies]", 'select = "auto"          # resonances and half-power points; or "all", or [f1, f2, ...] Hz',
+        "",
+        "[sensors]", "exclude = []             # e.g. [\"10\"] to drop a defective sensor", "",
+        "[settings]",
+    ]
+    for k in ("r", "gamma", "norm", "delta", "xi_0", "max_iterations", "min_progress", "cumulative", "prune"):
         lines.append(f"{k} = {_toml_value(getattr(settings, k))}")
     lines += ["", "[outputs]", 'directory = "results"', "json = true", "csv = true", "vtk = true", ""]
     write_text(d / "study.toml", "\n".join(lines))

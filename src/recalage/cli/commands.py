@@ -275,7 +275,15 @@ def evaluate_cmd(args) -> int:
 
         print_json(res.to_dict())
         return 0
-    _print(mode_table(res, f"{src.name}: {src.model.n_dof} DOF, {src.data.n_modes} modes, {src.data.sensors.n} channels"))
+    if hasattr(src.data, "n_excitations"):  # FRF data: a table per frequency line
+        from ..report.tables import frf_line_table
+
+        d = src.data
+        _print(frf_line_table(res, f"{src.name}: {src.model.n_dof} DOF, {d.n_freq} frequency lines x "
+                                   f"{d.n_excitations} excitations, {d.sensors.n} channels ({d.quantity} per force)"))
+    else:
+        _print(mode_table(res, f"{src.name}: {src.model.n_dof} DOF, {src.data.n_modes} modes, "
+                               f"{src.data.sensors.n} channels"))
     _print("")
     _print(contribution_table(res.substructure_names, res.substructure_T, "Substructures by contribution (eq. 15)"))
     _print("")

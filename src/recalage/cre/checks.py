@@ -32,17 +32,19 @@ def check_parameters(model, values=None) -> None:
     v = model.values if values is None else np.asarray(values, float)
     subs = model.substructures
     for t in model.terms:
-        # damping coefficients (loss factors "D", viscous "C") may be zero: no damping is a valid model
-        if t.function is not None or t.matrix not in ("K", "M"):
+        if t.function is not None:
             continue
-        pieces = model.k_pieces if t.matrix == "K" else model.m_pieces
-        what = "stiffness" if t.matrix == "K" else "mass"
+        pieces = model.piece_families[t.matrix]
+        what = {"K": "stiffness", "M": "mass", "C": "viscous damping", "D": "structural damping"}[t.matrix]
+        damping = t.matrix in ("C", "D")  # no damping is a valid model; a negative one creates energy
         where = sorted({subs[pieces[q].substructure] for q in t.pieces if 0 <= pieces[q].substructure < len(subs)})
         for i, ref, a in zip(t.parameters, t.reference, t.exponents):
             if a == 0:
                 continue
             p = params[int(i)]
             for label, x in (("value", v[int(i)]), ("lower bound", p.lower), ("upper bound", p.upper)):
+                if damping and x / ref >= 0 and a > 0:
+                    continue
                 if not x / ref > 0:
                     raise ModelError(
                         f"parameter '{p.name}': {label} {x:g} (reference {ref:g}) makes the {what} of "

@@ -33,4 +33,4 @@ def beam_frf_case() -> Example:
     desc = ("the paper's beam on FRFs: +10% stiffness in group 7, loss factor of group 3 0.05 (model 0.02), "
             "two shakers, sensor 10 gain 1.5")
     return Example("beam-frf", desc, model, data, ref, planted,
-                   UpdateSettings())
+                   UpdateSettings(), measured=full)

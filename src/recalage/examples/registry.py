@@ -26,6 +26,10 @@ class Example:
         Parameter values of the structure that produced the data (synthetic examples).
     planted : dict
         ``{"defective_sensors": [...], "parameters": {...}}`` for synthetic data.
+    update : UpdateSettings or None
+    measured : FRFData or None
+        FRF examples: every measured line, before the selection ``data`` holds (what ``recalage
+        example export`` writes, with ``[frequencies] select = "auto"`` choosing ``data``'s lines).
     """
 
     name: str
@@ -35,6 +39,7 @@ class Example:
     reference: dict = field(default_factory=dict)
     planted: dict = field(default_factory=dict)
     update: object = None
+    measured: object = None
 
 
 def _beam_reference() -> Example:

@@ -20,6 +20,24 @@ def mode_table(result: CREResult, title: str | None = None) -> str:
     return t + f"\nxi_T = {result.xi_T:.3f} %"
 
 
+def frf_line_table(result, title: str | None = None) -> str:
+    """Per frequency line of an FRF result (:class:`recalage.cre.forced.ForcedCREResult`): f [Hz],
+    xi [%] over the excitations and per excitation; then xi_T and the force indicator per excitation."""
+    lines = np.unique(result.case_line)
+    labels = [str(x) for x in result.excitation_labels]
+    f = np.asarray(result.f_test).reshape(-1)
+    xi_line = result.line_xi()
+    rows = []
+    for k in lines:
+        cases = np.nonzero(result.case_line == k)[0]
+        per = {int(result.case_excitation[j]): float(result.xi[j]) for j in cases}
+        rows.append([str(int(k) + 1), f"{f[cases[0]]:.4g}", f"{xi_line[k]:.2f}"]
+                    + [_f(per.get(e), ".2f") for e in range(len(labels))])
+    t = text_table(["line", "f [Hz]", "xi [%]"] + [f"xi {x} [%]" for x in labels], rows, title)
+    force = ", ".join(f"{x} {v:.3e}" for x, v in zip(labels, result.force_T))
+    return t + f"\nxi_T = {result.xi_T:.3f} %; force indicator (a badly placed or measured force): {force}"
+
+
 def contribution_table(labels, values, title: str, *, top: int | None = None, what: str = "group") -> str:
     """Labels by decreasing contribution, with the share of the total."""
     v = np.asarray(values, float)
