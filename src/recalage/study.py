@@ -51,7 +51,7 @@ SCHEMA: dict[str, dict[str, Any]] = {
     "outputs": {"directory": str, "json": bool, "csv": bool, "vtk": bool, "bdf_patch": bool, "figures": bool},
     "compute": {"scheduler": str, "workers": int, "threads_per_worker": int, "memory_limit": str},
 }
-from .frf_study import DAMPING_SCHEMA, FREQUENCY_SCHEMA  # noqa: E402 - the FRF tables (io/frf_study.py)
+from .io.frf_study import DAMPING_SCHEMA, FREQUENCY_SCHEMA  # noqa: E402 - the FRF tables (io/frf_study.py)
 
 SCHEMA["frequencies"] = FREQUENCY_SCHEMA
 SCHEMA["damping"] = DAMPING_SCHEMA
@@ -187,7 +187,7 @@ class _Ctx:
 
     def uff(self, path: Path, strict: bool):
         """The UFF file read once (the FRF check and the modes both look at it)."""
-        from .uff import read_uff
+        from .io.uff import read_uff
 
         cache = self.__dict__.setdefault("_uff", {})
         if (path, strict) not in cache:
@@ -534,8 +534,8 @@ def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, str
     an FRF example), otherwise None (modes: read by :func:`_load_test`)."""
     import dataclasses as dc
 
-    from ..measurement.frf_data import FRFData
-    from .frf_files import read_frf_csv, read_frf_npz
+    from .measurement.frf_data import FRFData
+    from .io.frf_files import read_frf_csv, read_frf_npz
 
     quantity = t.get("quantity")
     if src == "example":
@@ -575,7 +575,7 @@ def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, str
         if "tolerance" in sens and not sens["tolerance"] > 0:
             raise ctx.err(f"sensors.tolerance = {sens['tolerance']} must be a positive distance")
         geometry = ctx.uff(ctx.resolve(t["geometry"], "test.geometry"), bool(strict)) if "geometry" in t else None
-        from .uff_frf import frf_data_from_uff
+        from .io.uff_frf import frf_data_from_uff
 
         try:
             return frf_data_from_uff(content, bdf if bdf is not None else model, mapping=mapping,
@@ -609,7 +609,7 @@ def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, str
         if "sensors" in t:
             sensors = _read_sensor_table(ctx, ctx.resolve(t["sensors"], "test.sensors"))
         elif "dofs" in t:
-            from .matrices import read_array, sensors_from_dofs
+            from .io.matrices import read_array, sensors_from_dofs
 
             if isinstance(t["dofs"], list):
                 dofs, dsrc = _number_list(ctx, t["dofs"], "test.dofs", integer=True), str(ctx.path)
@@ -633,7 +633,7 @@ def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, str
             return s if np.allclose(fr, np.eye(3)) else dc.replace(s, directions=np.einsum("nji,nj->ni", fr,
                                                                                              s.directions))
         data = dc.replace(data, sensors=to_cd(data.sensors), excitations=to_cd(data.excitations))
-    from .sensor_map import check_duplicates
+    from .io.sensor_map import check_duplicates
 
     for s in (data.sensors, data.excitations):
         check_duplicates(s.nodes, s.directions, s.rotational, s.labels, str(ctx.path))
@@ -899,7 +899,7 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
     params = doc.get("parameters")
     model, bdf, example, unit = _load_model(ctx, doc["model"], params)
     if doc.get("damping"):
-        from .frf_study import apply_damping
+        from .io.frf_study import apply_damping
 
         model = apply_damping(ctx.err, model, doc["damping"])
         if bdf is not None:
@@ -912,7 +912,7 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
                       drop_unobservable=drop_unobservable)
     frf = hasattr(data, "n_excitations")
     if frf:
-        from .frf_study import select_lines
+        from .io.frf_study import select_lines
 
         for k in ("modes", "weights"):
             if k in doc.get("settings", {}):
@@ -1048,9 +1048,9 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
 def _export_frf_example(ex, d: Path, force: bool) -> list[Path]:
     """An FRF example as study.toml, test.npz (every measured line, exact, with the noise std) and
     test.uff (the same FRFs as UFF 15 + 58); ``[frequencies] select = "auto"`` picks the example's lines."""
-    from .atomic import write_text
-    from .frf_files import write_frf_npz
-    from .uff_frf import write_frf_uff
+    from .io.atomic import write_text
+    from .io.frf_files import write_frf_npz
+    from .io.uff_frf import write_frf_uff
 
     names = ("study.toml", "test.npz", "test.uff")
     if d.exists() and not d.is_dir():
