@@ -543,7 +543,8 @@ def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, str
             return None
         if quantity is not None and quantity != example.data.quantity:
             raise ctx.err(f"test.quantity = '{quantity}' but the example's FRFs are {example.data.quantity} per force")
-        return example.data
+        # every measured line: [frequencies] (default "auto") selects the example's own lines again
+        return example.measured if example.measured is not None else example.data
     if src == "uff":
         if "path" not in t:
             raise ctx.err("test.path is required for source = 'uff'")

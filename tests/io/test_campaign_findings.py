@@ -36,20 +36,23 @@ def test_a_large_direction_vector_is_normalised_without_overflow():
     np.testing.assert_allclose(parse_direction([0, 0, 1e-320]), [0, 0, 1])
 
 
-def test_exporting_the_frf_example_is_a_clean_error(tmp_path):
-    # was: AttributeError 'FRFData' object has no attribute 'shapes' (recalage example export beam-frf DIR)
-    with pytest.raises(InputError, match="beam-frf.*holds FRFs"):
-        export_example("beam-frf", tmp_path / "x")
-    assert not (tmp_path / "x").exists()
+def test_exporting_the_frf_example_writes_a_study(tmp_path):
+    # was: AttributeError 'FRFData' object has no attribute 'shapes' (recalage example export beam-frf DIR),
+    # then a clean InputError until FRF studies landed
+    files = export_example("beam-frf", tmp_path / "x")
+    assert sorted(f.name for f in files) == ["study.toml", "test.npz", "test.uff"]
+    st = load_study(tmp_path / "x" / "study.toml")
+    np.testing.assert_array_equal(st.data.frequencies_hz, load_example("beam-frf").data.frequencies_hz)
 
 
-def test_a_study_on_the_frf_example_data_is_a_clean_error(tmp_path):
+def test_a_study_on_the_frf_example_data_loads_its_lines(tmp_path):
     # was: ModelError "eta_1: lower bound 0 ... makes the mass ... scale" (loss factors may be zero),
     # then AttributeError 'FRFData' object has no attribute 'n_modes'
     p = tmp_path / "study.toml"
     p.write_text('[study]\nname = "f"\n[model]\nsource = "example"\nexample = "beam-frf"\n[test]\nsource = "example"\n')
-    with pytest.raises(InputError, match=r"study.toml: test.source = 'example': example 'beam-frf' holds FRFs"):
-        load_study(p)
+    ex = load_example("beam-frf")
+    st = load_study(p)
+    np.testing.assert_array_equal(st.data.frf, ex.data.frf)  # [frequencies] select = "auto" by default
 
 
 def test_zero_loss_factor_bounds_are_a_valid_model():
