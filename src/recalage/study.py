@@ -41,7 +41,8 @@ SCHEMA: dict[str, dict[str, Any]] = {
               "dampers": str, "c": (dict, str), "d": (dict, str), "c0": str, "d0": str},
     "test": {"source": str, "path": str, "geometry": str, "frequencies": (str, list), "shapes": str,
              "sensors": str, "dofs": (str, list), "quantity": str, "length_unit": str, "frequency_unit": str,
-             "example": str, "strict": bool, "data": str, "frf": str, "excitations": str, "estimator": str},
+             "example": str, "strict": bool, "data": str, "frf": str, "excitations": str, "estimator": str,
+             "complex_modes": str},
     "sensors": {"mapping": str, "tolerance": (float, int), "node_map": dict, "channels": list, "exclude": list,
                 "rotations": bool, "drop_unobservable": bool},
     "parameters": {"name": str, "substructure": str, "kind": str, "property": str, "pieces": list,
@@ -487,7 +488,7 @@ def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarr
         if k not in arrays:
             raise InputError(f"array '{k}' is missing (it has {sorted(arrays)})", source=str(p))
     known = {"frequencies_hz", "shapes", "sensor_nodes", "sensor_directions", "sensor_labels", "sensor_rotational",
-             "dofs", "std"}
+             "dofs", "std", "damping_ratios"}
     extra = sorted(set(arrays) - known)
     if extra:
         near = difflib.get_close_matches(extra[0], sorted(known), n=1, cutoff=0.5)
@@ -525,7 +526,9 @@ def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarr
         raise InputError("give 'sensor_nodes' and 'sensor_directions', or 'dofs' (1-based)", source=str(p))
     std = None if "std" not in arrays else _npz_array(arrays, "std", p, (0, 1, 2), "fiu",
                                                       "standard deviations, a number or one per reading")
-    return freqs, shapes, sensors, std
+    zeta = None if "damping_ratios" not in arrays else _npz_array(arrays, "damping_ratios", p, (1,), "fiu",
+                                                                  "one damping ratio per mode, shape (n,)")
+    return freqs, shapes, sensors, (std, zeta)
 
 
 def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, strict: bool, unit: str,
@@ -723,9 +726,9 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
             if "path" not in t:
                 raise ctx.err("test.path is required for source = 'npz'")
             data_src = ctx.resolve(t["path"], "test.path")
-            freqs, shapes, sensors, npz_std = _npz_test(data_src, model)
+            freqs, shapes, sensors, (npz_std, npz_zeta) = _npz_test(data_src, model)
         else:
-            npz_std = None
+            npz_std = npz_zeta = None
             for k in ("frequencies", "shapes"):
                 if k not in t:
                     raise ctx.err(f"test.{k} is required for source = 'csv'")
@@ -751,6 +754,11 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
             data = read_modal_arrays(freqs, shapes, sensors, quantity=quantity)
         except InputError as exc:
             raise exc if exc.source else InputError(str(exc), source=str(data_src)) from None
+        if src == "npz" and npz_zeta is not None:  # identified damping ratios, one per mode
+            try:
+                data = dataclasses.replace(data, damping_ratios=npz_zeta)
+            except InputError as exc:
+                raise InputError(f"array 'damping_ratios': {exc}", source=str(data_src)) from None
         if npz_std is not None:  # the standard deviation of each reading, as the shapes
             try:
                 data = dataclasses.replace(data, std=np.abs(np.asarray(npz_std, dtype=float)).reshape(
@@ -771,6 +779,12 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
         if bad_exc:
             label, why = bad_exc[0]
             raise ctx.err(f"[test]: excitation '{label}': {why}; an FRF needs its force on a free DOF of the model")
+    if "complex_modes" in t:
+        how = _choice(ctx, t["complex_modes"], ("keep", "real"), "test.complex_modes")
+        if hasattr(data, "n_excitations"):
+            raise ctx.err("test.complex_modes applies to modes, not to FRFs")
+        if how == "real":
+            data = data.realised()
     if sens.get("exclude"):
         try:
             data = data.remove_sensors([str(x) for x in sens["exclude"]])

@@ -46,7 +46,8 @@ def test_exported_frf_example_loads_the_example_lines(frf_dir):
     np.testing.assert_array_equal(st.data.frequencies_hz, ex.data.frequencies_hz)
     np.testing.assert_array_equal(st.data.frf, ex.data.frf)
     np.testing.assert_array_equal(st.data.std, ex.data.std)
-    assert st.update.xi_0 == ex.update.xi_0 and st.update.cumulative and st.update.max_iterations == 6
+    for k in ("xi_0", "cumulative", "prune", "max_iterations", "delta", "min_progress"):
+        assert getattr(st.update, k) == getattr(ex.update, k), k
     assert st.model.damped and "eta_3" in st.model.parameter_names
 
 
@@ -216,3 +217,29 @@ def test_deck_study_with_dampers_and_damping_table(tmp_path):
     assert 1 <= st.data.n_freq < 160
     p = _edit(d, "damper_bounds = [0.5, 2.0]", "")
     assert "c_PDAMP 5" not in load_study(_edit(d, 'path = "m.bdf"', 'path = "m.bdf"\ndampers = "none"')).model.parameter_names
+
+
+def test_complex_modes_with_damping_in_a_modal_npz_study(tmp_path):
+    export_example("beam", tmp_path)
+    z = dict(np.load(tmp_path / "test.npz"))
+    n = z["frequencies_hz"].size
+    z["shapes"] = z["shapes"] * np.exp(1j * np.linspace(0.2, 2.0, n))[None, :]
+    z["damping_ratios"] = np.linspace(0.01, 0.03, n)
+    np.savez(tmp_path / "test.npz", **z)
+    st = load_study(tmp_path / "study.toml")
+    assert st.data.complex
+    np.testing.assert_allclose(st.data.damping_ratios, z["damping_ratios"])
+    p = tmp_path / "study.toml"
+    p.write_text(p.read_text().replace('path = "test.npz"', 'path = "test.npz"\ncomplex_modes = "real"'))
+    st = load_study(p)
+    assert not st.data.complex and st.data.damping_ratios is not None
+    np.testing.assert_allclose(np.abs(st.data.shapes), np.abs(z["shapes"].real / np.cos(np.linspace(0.2, 2.0, n))),
+                               rtol=1e-9, atol=1e-12 * np.abs(z["shapes"]).max())
+    p.write_text(p.read_text().replace('complex_modes = "real"', 'complex_modes = "real part"'))
+    with pytest.raises(InputError, match=r"test.complex_modes = 'real part' is not one of \['keep', 'real'\]"):
+        load_study(p)
+    p.write_text(p.read_text().replace('complex_modes = "real part"', 'complex_modes = "keep"'))
+    z["damping_ratios"] = np.full(n, 2.0)
+    np.savez(tmp_path / "test.npz", **z)
+    with pytest.raises(InputError, match=r"test.npz: array 'damping_ratios': mode 1 has the damping ratio 2"):
+        load_study(tmp_path / "study.toml")
