@@ -1080,11 +1080,7 @@ def _export_frf_example(ex, d: Path, force: bool) -> list[Path]:
     dm = ex.model.dofmap
     nodes = np.unique(np.concatenate([full.sensors.nodes, full.excitations.nodes]))
     write_frf_uff(d / "test.uff", full, {int(n): dm.coords[dm.node_index(n)[0]] for n in nodes})
-    up = ex.update
-    settings = StudySettings() if up is None else StudySettings(delta=up.delta, xi_0=up.xi_0,
-                                                                max_iterations=up.max_iterations,
-                                                                min_progress=up.min_progress,
-                                                                cumulative=up.cumulative, prune=up.prune)
+    settings = StudySettings(update=ex.update or UpdateSettings())
     lines = [
         f"# recalage study: example '{ex.name}' ({ex.description})",
         "# Edit the sources to use your own model and test; see docs/study-file.md (FRF studies).",
