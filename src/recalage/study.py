@@ -937,9 +937,6 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
     elif "frequencies" in doc:
         raise ctx.err("the [frequencies] table applies to FRF tests (dataset 58, an FRF npz or csv); this test "
                       "has modes (use settings.modes)")
-    for k in ("r_force", "damping_weight"):
-        if not frf and k in doc.get("settings", {}):
-            raise ctx.err(f"settings.{k} applies to FRF tests only")
     settings = _settings(ctx, doc.get("settings", {}), data.n_freq if frf else data.n_modes)
     if settings.modes is not None:
         data = data.select_modes(np.asarray(settings.modes) - 1)
