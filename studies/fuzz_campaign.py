@@ -591,7 +591,8 @@ def _cli(argv: list[str], d: Path) -> Outcome:
                 return Outcome("non-finite success", f"stdout: {bad}")
         elif "run" == argv[0]:
             try:
-                bad = non_finite(strict_json((d / "out" / "result.json").read_text()))
+                out = Path(argv[argv.index("--out") + 1]) if "--out" in argv[:-1] else d / "out"
+                bad = non_finite(strict_json((out / "result.json").read_text()))
             except (OSError, ValueError) as exc:
                 return Outcome("non-finite success" if "non-finite" in str(exc) else "traceback",
                                f"result.json: {str(exc)[:100]}")
