@@ -66,7 +66,7 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
                    n_modes_basis: int = 20, check_tol: float = 0.01, full_check: bool = True,
                    figures_on: bool = True, seed: int | None = None,
                    settings_override: Callable[[UpdateSettings], UpdateSettings] | None = None,
-                   executor=None) -> dict:
+                   executor=None, report: Callable[[str], None] | None = None) -> dict:
     """Run the SYLDA demo; return the content of result.json.
 
     Parameters
@@ -93,6 +93,8 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
     executor : concurrent.futures.Executor, optional
         Runs the static responses of the basis and the full-order per-mode solves of the checks
         (:func:`recalage.compute.compute_executor`).
+    report : callable, optional
+        Receives the final report text (the content of report.txt); default: with the progress lines.
     """
     hooks = ProgressHooks.of(progress or ((lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr,
                                                                                           flush=True))))
@@ -159,7 +161,7 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
             f"{name}: {c.xi_T_reduced:.4f} vs {c.xi_T_full:.4f} % ({100 * c.relative_error:.3f} %)" for name, c in checks))
     parts.append("Timings [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
     text = "\n\n".join(parts)
-    say(text)
+    (report or say)(text)
     summary = result_summary("sylda", model, data, cre, s, initial, res, loc0, loc1, reference=reference,
                              planted={"defective_sensors": list(planted["defective_sensors"]),
                                       "parameters": {k: float(v) for k, v in planted["parameters"].items()},

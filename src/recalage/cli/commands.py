@@ -450,7 +450,7 @@ def demo_cmd(args) -> int:
                 run_sylda_demo(dof=args.dof, out=args.out, quiet=args.quiet, cre=_cre_settings(args),
                                settings_override=lambda s: _update_settings(args, s),
                                figures_on=not args.no_figures, progress=prog.hooks(),
-                               executor=ex)  # returns the result.json dict
+                               executor=ex, report=_print)  # returns the result.json dict
             finally:
                 prog.close()
         return 0
