@@ -294,3 +294,82 @@ def test_a_file_that_fails_on_reading_is_an_input_error(tmp_path):
 
     with pytest.raises(InputError, match=r"/proc/self/mem: cannot read: Input/output error"):
         _read_sensor_table(_Ctx(tmp_path / "study.toml"), Path("/proc/self/mem"))
+
+
+# ----------------------------------------------------------------------------- matrix files: no crash of the process
+def _mtx(tmp_path, text):
+    p = tmp_path / "k.mtx"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("body,match", [
+    # campaign study-matrices:757: a truncated coordinate file crashed scipy's C++ reader (SIGSEGV)
+    ("%%MatrixMarket matrix coordinate real general\n3 3 4\n1 1 1.0\n2 2 1.0\n3 3 1.", r"line 5: 3 entries, the size "
+                                                                                     r"line declares 4"),
+    ("%%MatrixMarket matrix coordinate real general\n3 3 2\n1 1 1.0\n4 2 1.0\n", r"line 4: entry \(4, 2\) is outside"),
+    ("%%MatrixMarket matrix coordinate real general\n3 3 1\n1 1 nan\n", r"line 3: a value is not finite"),
+    ("%%MatrixMarket matrix coordinate complex general\n1 1 1\n1 1 1.0 2.0\n", r"line 1: expected a header"),
+    ("%%MatrixMarket matrix coordinate real general\n3 x 1\n1 1 1.0\n", r"line 2: the size line"),
+    ("%%MatrixMarket matrix coordinate real general\n3 3 1\n1 1.5 1.0\n", r"line 3: '1 1.5 1.0' is not an entry")])
+def test_a_malformed_matrix_market_file_is_an_error_at_its_line(tmp_path, body, match):
+    from recalage.io.matrices import read_matrix
+
+    with pytest.raises(InputError, match=match):
+        read_matrix(_mtx(tmp_path, body))
+
+
+def test_matrix_market_reader_agrees_with_scipy_on_valid_files(tmp_path):
+    import scipy.io
+    import scipy.sparse as sp
+
+    from recalage.io.matrices import read_matrix_market
+
+    a = np.random.default_rng(1).standard_normal((5, 5))
+    for name, m, kw in [("g", a, {}), ("s", a + a.T, {"symmetry": "symmetric"}),
+                        ("k", a - a.T, {"symmetry": "skew-symmetric"}), ("c", sp.random(6, 4, 0.5, random_state=2), {}),
+                        ("cs", sp.csr_matrix(a + a.T), {"symmetry": "symmetric"})]:
+        f = tmp_path / f"{name}.mtx"
+        scipy.io.mmwrite(str(f), m, **kw)
+        ref = scipy.io.mmread(str(f))
+        ref = ref.toarray() if sp.issparse(ref) else ref
+        np.testing.assert_array_equal(read_matrix_market(f).toarray(), ref)
+
+
+@pytest.mark.parametrize("change,match", [
+    # campaign study-matrices:2857 / 5695: corrupt pointers crashed the process in scipy's C routines
+    (lambda d: d["indptr"].__setitem__(2, 1), "indptr must be a non-decreasing sequence"),
+    (lambda d: d.update(indptr=d["indptr"][::-1].copy()), "cannot read the sparse matrix: 'index pointer should start"),
+    (lambda d: d.update(indices=d["indices"] + 1000), "indices must be < 4"),
+    # campaign study-matrices:7632: string data -> ValueError
+    (lambda d: d.update(data=d["data"].astype(str)), "must hold real numbers")])
+def test_a_corrupt_scipy_npz_is_an_input_error(tmp_path, change, match):
+    import scipy.sparse as sp
+
+    from recalage.io.matrices import read_matrix
+
+    p = tmp_path / "k.npz"
+    sp.save_npz(p, sp.csr_matrix(np.eye(4) * 2 + np.eye(4, k=1)))
+    with np.load(p) as z:
+        d = {k: z[k] for k in z.files}
+    change(d)
+    np.savez(p, **d)
+    with pytest.raises(InputError, match=match):
+        read_matrix(p)
+
+
+def test_an_frf_value_that_overflows_the_forced_cre_is_an_error_naming_the_line():
+    # campaign frf-58b:5329: one FRF value 1.6e261 (a damaged binary 58b) gave xi_T = nan with success
+    import dataclasses
+
+    from recalage.cre.forced import ForcedCREProblem
+    from recalage.errors import ModelError
+
+    ex = load_example("beam-frf")
+    h = ex.data.frf.copy()
+    h[5, 1, 12] = 1.6e261
+    data = dataclasses.replace(ex.data, frf=h)
+    with pytest.raises(ModelError, match=r"FRF line 13 \(.* Hz\): the forced CRE is not finite .* 1\.6e\+261 at "
+                                         rf"channel '{ex.data.sensors.labels[5]}'"):
+        with np.errstate(over="ignore", invalid="ignore"):
+            ForcedCREProblem(ex.model, data).evaluate(element_maps=False)

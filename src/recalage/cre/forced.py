@@ -508,7 +508,22 @@ class ForcedCREProblem:
                  for k in range(self.data.n_freq)]
 
         out = run_all(self.executor, _line_task_grad if gradient else _line_task, lines, on_done=self.progress)
+        self._check_finite(out)
         return v, theta, system, out
+
+    def _check_finite(self, out) -> None:
+        """Every line's energies finite and its normaliser positive: a breakdown is an error naming the
+        line and the largest measured value, never a NaN in a result (an FRF value of 1e261 overflowed)."""
+        for k, r in enumerate(out):
+            xi2, e2, D2 = (np.asarray(x, float) for x in (r.xi2, r.e2, r.D2))
+            if np.all(np.isfinite(xi2) & np.isfinite(e2) & np.isfinite(D2) & (D2 > 0)):
+                continue
+            h = np.abs(self.data.frf[:, :, k])
+            s, e = np.unravel_index(int(np.argmax(h)), h.shape)
+            raise ModelError(f"FRF line {k + 1} ({self.data.frequencies_hz[k]:g} Hz): the forced CRE is not finite "
+                             f"(D^2 = {float(np.min(D2)):g}); the largest measured value there is {h[s, e]:.3g} at "
+                             f"channel '{self.data.sensors.labels[s]}' for excitation "
+                             f"'{self.data.excitations.labels[e]}' (a unit or file error?)")
 
     def evaluate(self, values=None, *, n_model_modes: int | None = None, element_maps: bool = True) -> ForcedCREResult:
         """All indicators at the given parameter values (default: the model's).

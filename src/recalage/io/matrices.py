@@ -22,7 +22,7 @@ from typing import Mapping
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import InputError
+from ..errors import InputError, shown
 from ..fe.dofs import COMPONENT_NAMES
 from ..measurement import ModalData, Sensors
 from ..model.from_matrices import model_from_matrices
@@ -81,17 +81,21 @@ def read_matrix(path, name: str | None = None) -> sp.csr_matrix:
     p, name, suf = _existing(path, name)
     try:
         if suf == ".mtx":
-            import scipy.io
-
-            a = scipy.io.mmread(str(p))
+            a = read_matrix_market(p)
         elif suf == ".npz":
+            bad_sparse = None
             try:
                 a = sp.load_npz(str(p)) if name is None else None
-            except (ValueError, KeyError, OSError):
-                a = None
+            except (ValueError, KeyError, OSError, TypeError, IndexError) as exc:
+                a, bad_sparse = None, exc
+            if a is not None and a.format in ("csr", "csc", "bsr"):
+                # indices and pointers checked before any C routine walks them (a corrupt file crashed the process)
+                a.check_format(full_check=True)
             if a is None:
                 with np.load(str(p), allow_pickle=False) as z:
                     d = {k: z[k] for k in z.files}
+                if bad_sparse is not None and "format" in d:  # a scipy.sparse.save_npz file, damaged
+                    raise InputError(f"cannot read the sparse matrix: {shown(str(bad_sparse), 100)}", source=str(p))
                 if {"row", "col", "data", "shape"} <= set(d) and name is None:
                     a = sp.coo_matrix((d["data"], (d["row"], d["col"])), shape=tuple(int(x) for x in d["shape"]))
                 else:
@@ -110,12 +114,98 @@ def read_matrix(path, name: str | None = None) -> sp.csr_matrix:
         a = np.asarray(a)
         if a.dtype.kind not in "fiu" or a.ndim != 2:
             raise InputError(f"the matrix must be a real 2D array, got {a.dtype} {a.shape}", source=str(p))
+    elif a.dtype.kind not in "fiub":
+        raise InputError(f"the matrix must hold real numbers, got {a.dtype}", source=str(p))
     m = sp.csr_matrix(a, dtype=float)
     if m.shape[0] != m.shape[1]:
         raise InputError(f"the matrix has shape {m.shape}, expected square", source=str(p))
     if m.nnz and not np.all(np.isfinite(m.data)):
         raise InputError("the matrix has a non-finite entry (NaN or inf)", source=str(p))
     return m
+
+
+_MM_FIELDS = ("real", "integer", "pattern")
+_MM_SYMMETRY = ("general", "symmetric", "skew-symmetric")
+
+
+def read_matrix_market(path) -> sp.coo_matrix:
+    """A real Matrix Market file (coordinate or array; general, symmetric or skew-symmetric), checked entry by entry.
+
+    recalage's own reader: scipy's C++ reader crashes the process on some malformed files. Every
+    entry is checked (indices within the declared size, as many entries as declared, finite
+    numbers); an error names the file and the line.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="ascii")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {getattr(exc, 'strerror', None) or exc.__class__.__name__} (expected ASCII "
+                         "Matrix Market)", source=str(p)) from None
+    lines = text.splitlines()
+    head = lines[0].lower().split() if lines else []
+    if len(head) != 5 or head[0] != "%%matrixmarket" or head[1] != "matrix" or head[2] not in ("coordinate", "array") \
+            or head[3] not in _MM_FIELDS or head[4] not in _MM_SYMMETRY:
+        raise InputError("expected a header '%%MatrixMarket matrix coordinate|array real|integer|pattern "
+                         "general|symmetric|skew-symmetric' (complex matrices are refused)", source=str(p), line=1)
+    layout, field, symmetry = head[2:]
+    body = [(i + 1, ln.split()) for i, ln in enumerate(lines) if i and ln.strip() and not ln.lstrip().startswith("%")]
+    if not body:
+        raise InputError("no size line", source=str(p))
+    ln0, size = body[0]
+    want = 3 if layout == "coordinate" else 2
+    try:
+        dims = [int(t) for t in size]
+    except ValueError:
+        dims = []
+    if len(dims) != want or min(dims) < 0 or dims[0] == 0 or dims[1] == 0:
+        raise InputError(f"the size line must hold {want} non-negative integers (rows, columns"
+                         f"{', entries' if want == 3 else ''})", source=str(p), line=ln0)
+    nr, nc = dims[0], dims[1]
+    entries = body[1:]
+    if layout == "array":
+        n_expected = nr * nc if symmetry == "general" else (nr * (nr + 1) // 2 if symmetry == "symmetric"
+                                                            else nr * (nr - 1) // 2)
+    else:
+        n_expected = dims[2]
+    if len(entries) != n_expected:
+        raise InputError(f"{len(entries)} entries, the size line declares {n_expected}", source=str(p),
+                         line=entries[-1][0] if entries else ln0)
+    if symmetry != "general" and nr != nc:
+        raise InputError(f"a {symmetry} matrix must be square, declared {nr} x {nc}", source=str(p), line=ln0)
+    rows, cols, vals = [], [], []
+    per = (2 if field == "pattern" else 3) if layout == "coordinate" else 1
+    for ln, toks in entries:
+        if len(toks) != per:
+            raise InputError(f"expected {per} value(s) on the line, got {len(toks)}", source=str(p), line=ln)
+        try:
+            v = 1.0 if field == "pattern" else float(toks[-1])
+            if layout == "coordinate":
+                i, j = int(toks[0]), int(toks[1])
+        except ValueError:
+            raise InputError(f"{shown(' '.join(toks)[:16])} is not an entry (expected integers and a number)",
+                             source=str(p), line=ln) from None
+        if not np.isfinite(v):
+            raise InputError("a value is not finite (NaN or inf)", source=str(p), line=ln)
+        if layout == "coordinate":
+            if not (1 <= i <= nr and 1 <= j <= nc):
+                raise InputError(f"entry ({i}, {j}) is outside the declared {nr} x {nc}", source=str(p), line=ln)
+            rows.append(i - 1)
+            cols.append(j - 1)
+        vals.append(v)
+    if layout == "array":  # column-major; symmetric formats give the lower triangle
+        if symmetry == "general":
+            cols, rows = np.divmod(np.arange(nr * nc), nr)
+        else:
+            first = 0 if symmetry == "symmetric" else 1  # below the diagonal only for skew-symmetric
+            pairs = np.array([(i, j) for j in range(nc) for i in range(j + first, nr)], dtype=np.int64).reshape(-1, 2)
+            rows, cols = pairs[:, 0], pairs[:, 1]
+    rows, cols, vals = np.asarray(rows, np.int64), np.asarray(cols, np.int64), np.asarray(vals, float)
+    if symmetry != "general":
+        off = rows != cols
+        sign = 1.0 if symmetry == "symmetric" else -1.0
+        rows, cols, vals = (np.concatenate([rows, cols[off]]), np.concatenate([cols, rows[off]]),
+                            np.concatenate([vals, sign * vals[off]]))
+    return sp.coo_matrix((vals, (rows, cols)), shape=(nr, nc))
 
 
 def read_text_table(path) -> tuple[list[str] | None, np.ndarray]:
