@@ -702,7 +702,8 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None) ->
                     elif not w.proc.is_alive():
                         record(w.job, "traceback", f"worker died (exit {w.proc.exitcode})")
                         pool[i] = Worker(ctx, sets, root)
-                    elif time.monotonic() - w.t0 > timeout:
+                    elif time.monotonic() - w.t0 > timeout * (3 if w.job[0] == "cli-frf" else 1):
+                        # a run on the FRF example takes 20-60 s on two loaded cores: three times the limit
                         record(w.job, "hang", f"over {timeout:g} s")
                         w.kill()
                         pool[i] = Worker(ctx, sets, root)
