@@ -76,7 +76,8 @@ def sylda_frf_example(dof: int = DEFAULT_DOF, *, n_lines: int = 50, noise: float
     dof : int
         Target model size.
     n_lines : int
-        At most this many FRF lines (three per resonance, the strongest resonances).
+        At most this many FRF lines: three per resonance (the strongest), more per half-power band
+        and weaker resonances where that gives fewer.
     noise : float
         Standard deviation of the complex noise as a fraction of each reading's modulus.
     seed : int
@@ -102,7 +103,14 @@ def sylda_frf_example(dof: int = DEFAULT_DOF, *, n_lines: int = 50, noise: float
     grid = np.arange(f_range[0], f_range[1] + 1e-9, 0.1)
     prev = modal_response(md, F, grid, loss_factor=eta_r, K=K, observe=Pi, solver=solver)
     preview = FRFData(grid, prev.in_units("acceleration"), sensors, exc, quantity="acceleration")
-    lines = resonance_lines(preview, max_peaks=max(1, n_lines // 3), per_peak=3)[:n_lines]
+    # three lines per resonance; where the band has fewer clear resonances than n_lines / 3, more
+    # lines within each half-power band and weaker resonances, until n_lines are found
+    lines = resonance_lines(preview, max_peaks=max(1, n_lines // 3), per_peak=3)
+    for per_peak, prominence in ((5, 0.02), (7, 0.01), (9, 0.005)):
+        if lines.size >= n_lines:
+            break
+        lines = resonance_lines(preview, max_peaks=max(1, n_lines // 3), per_peak=per_peak, prominence=prominence)
+    lines = lines[:n_lines]
     f = grid[lines]
     r = direct_response(K, M, F, f, D=D, observe=Pi, solver=solver)
     acc = r.in_units("acceleration")
