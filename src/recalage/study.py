@@ -395,6 +395,22 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
     return model, bdf, example, unit
 
 
+
+def _csv_sensors(ctx, t: dict, model, what: str):
+    """The channels of a csv test: ``test.sensors`` (a table file) or ``test.dofs`` (1-based indices)."""
+    from .io.matrices import read_array, sensors_from_dofs
+
+    if "sensors" in t:
+        return _read_sensor_table(ctx, ctx.resolve(t["sensors"], "test.sensors"))
+    if "dofs" in t:
+        if isinstance(t["dofs"], list):
+            dofs, dsrc = _number_list(ctx, t["dofs"], "test.dofs", integer=True), str(ctx.path)
+        else:
+            dsrc = ctx.resolve(t["dofs"], "test.dofs")
+            dofs = read_array(dsrc)
+        return sensors_from_dofs(model, np.asarray(dofs), source=str(dsrc))
+    raise ctx.err(f"{what} needs test.sensors (a file) or test.dofs (1-based indices)")
+
 def _read_sensor_table(ctx, path: Path) -> Sensors:
     from .io.sensor_map import parse_direction
 
@@ -610,19 +626,7 @@ def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, str
                 raise ctx.err(f"test.{k} is for modes; an FRF csv (test.frf) carries its own frequency lines")
         if "excitations" not in t:
             raise ctx.err("an FRF csv needs test.excitations (a file: 'label, node, direction' per force point)")
-        if "sensors" in t:
-            sensors = _read_sensor_table(ctx, ctx.resolve(t["sensors"], "test.sensors"))
-        elif "dofs" in t:
-            from .io.matrices import read_array, sensors_from_dofs
-
-            if isinstance(t["dofs"], list):
-                dofs, dsrc = _number_list(ctx, t["dofs"], "test.dofs", integer=True), str(ctx.path)
-            else:
-                dsrc = ctx.resolve(t["dofs"], "test.dofs")
-                dofs = read_array(dsrc)
-            sensors = sensors_from_dofs(model, np.asarray(dofs), source=str(dsrc))
-        else:
-            raise ctx.err("the FRF csv needs test.sensors (a file) or test.dofs (1-based indices)")
+        sensors = _csv_sensors(ctx, t, model, "the FRF csv")
         excitations = _read_sensor_table(ctx, ctx.resolve(t["excitations"], "test.excitations"))
         est = _choice(ctx, t.get("estimator", "unknown"), ("H1", "H2", "Hv", "unknown"), "test.estimator")
         data = read_frf_csv(ctx.resolve(t["frf"], "test.frf"), sensors, excitations,
@@ -736,17 +740,7 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
                 else read_array(ctx.resolve(t["frequencies"], "test.frequencies"))
             shapes = ctx.resolve(t["shapes"], "test.shapes")
             data_src = shapes
-            if "sensors" in t:
-                sensors = _read_sensor_table(ctx, ctx.resolve(t["sensors"], "test.sensors"))
-            elif "dofs" in t:
-                if isinstance(t["dofs"], list):
-                    dofs, dsrc = _number_list(ctx, t["dofs"], "test.dofs", integer=True), str(ctx.path)
-                else:
-                    dsrc = ctx.resolve(t["dofs"], "test.dofs")
-                    dofs = read_array(dsrc)
-                sensors = sensors_from_dofs(model, np.asarray(dofs), source=str(dsrc))
-            else:
-                raise ctx.err("the csv test needs test.sensors (a file) or test.dofs (1-based indices)")
+            sensors = _csv_sensors(ctx, t, model, "the csv test")
             if np.asarray(freqs).dtype.kind not in "fiu":
                 raise ctx.err(f"test.frequencies must be real numbers [Hz], got {np.asarray(freqs).dtype}")
         freqs = np.asarray(freqs, dtype=float).reshape(-1) * fscale
