@@ -291,10 +291,18 @@ def read_bdf(path: str | os.PathLike, *, substructures: Mapping[str, Iterable[in
         raise relocate(exc, bdf.recalage_deck) from None
 
 
-def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="factors") -> BdfResult:
-    """The model of a deck pyNastran has read (errors name the main deck; relocated by read_bdf)."""
-    source = str(path)
-    ignored = _check_cards(bdf, source)
+@dataclass(frozen=True)
+class _Conventions:
+    """The PARAMs and options that shape the model: mass convention, WTMASS, K6ROT, AUTOSPC."""
+
+    lumped: bool
+    wtmass: float
+    k6rot: float
+    autospc: bool
+
+
+def _conventions(bdf, mass, source) -> _Conventions:
+    """PARAM WTMASS, COUPMASS (or ``mass``), K6ROT and AUTOSPC, checked; other PARAMs logged."""
     for p in sorted(bdf.params):
         if p not in APPLIED_PARAMS:
             log.info("%s: PARAM %s does not affect the model; ignored", source, p)
@@ -310,8 +318,11 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="fa
     if mass is not None and mass not in ("lumped", "coupled"):
         raise InputError(f"mass must be 'lumped' or 'coupled', not {mass!r}")
     lumped = (coupmass <= 0) if mass is None else mass == "lumped"
+    return _Conventions(lumped, wtmass, k6rot, autospc)
 
-    # grids
+
+def _grids(bdf, source):
+    """(node ids (n,), basic coordinates (n, 3), CD displacement axes (n, 3, 3)) of the GRIDs."""
     if not bdf.nodes:
         raise InputError("the deck has no GRID", source=source)
     node_ids = np.array(sorted(bdf.nodes), dtype=np.int64)
@@ -330,28 +341,25 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="fa
         if coord is None:
             raise InputError(f"GRID {int(node_ids[rows[0]])}: CD {int(cd)} is not defined", source=source)
         frames[rows] = coord_basis(coord, xyz[rows])
+    return node_ids, xyz, frames
 
-    user = _element_labels(bdf, substructures, source)
 
-    def label(eid: int, default: str) -> str:
-        return user.get(eid, default)
+#: element cards and the routine of :mod:`recalage.io.bdf_elements` that converts them, in order
+_LINE_CARDS = (("CBAR", el.line_blocks), ("CBEAM", el.line_blocks), ("CROD", el.rod_blocks),
+               ("CONROD", el.rod_blocks), ("CELAS1", el.scalar_blocks), ("CELAS2", el.scalar_blocks))
 
-    ctx = el.Context(node_ids, xyz, frames, label, lumped, wtmass, source)
+
+def _element_blocks(ctx, bdf, k6rot, source):
+    """(element blocks, damper blocks) of every element and mass card of the deck."""
+    from .bdf_dampers import damper_blocks
+
     by_type: dict[str, list] = {}
     for e in list(bdf.elements.values()) + list(bdf.masses.values()):
         by_type.setdefault(e.type, []).append(e)
-    b = ModelBuilder(name or Path(path).stem)
-    b.add_nodes(node_ids, xyz)
-    from .bdf_dampers import attach_dampers, damper_blocks
-
     dblocks = damper_blocks(ctx, by_type, bdf)  # before the CBUSH stiffness (B of the same cards)
     blocks = []
-    blocks += el.line_blocks(ctx, by_type.pop("CBAR", []), "CBAR")
-    blocks += el.line_blocks(ctx, by_type.pop("CBEAM", []), "CBEAM")
-    blocks += el.rod_blocks(ctx, by_type.pop("CROD", []), "CROD")
-    blocks += el.rod_blocks(ctx, by_type.pop("CONROD", []), "CONROD")
-    blocks += el.celas_blocks(ctx, by_type.pop("CELAS1", []), "CELAS1")
-    blocks += el.celas_blocks(ctx, by_type.pop("CELAS2", []), "CELAS2")
+    for card, convert in _LINE_CARDS:
+        blocks += convert(ctx, by_type.pop(card, []), card)
     blocks += el.cbush_blocks(ctx, by_type.pop("CBUSH", []), bdf)
     blocks += el.conm2_blocks(ctx, by_type.pop("CONM2", []), bdf)
     shells = {t: by_type.pop(t) for t in ("CQUAD4", "CTRIA3") if t in by_type}
@@ -361,11 +369,11 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="fa
         blocks += shell_blocks(ctx, shells, bdf, k6rot=k6rot)
     if by_type:  # pragma: no cover - _check_cards lets only supported types through
         raise InputError(f"element types not converted: {sorted(by_type)}", source=source)
-    for blk in blocks:
-        b.add_block(blk)
+    return blocks, dblocks
 
-    # constraints
-    sid = _spc_id(bdf, spc_id, source)
+
+def _fixed_components(bdf, sid, node_ids, source) -> dict[int, list[int]]:
+    """Grid -> fixed components (0..5) from the SPC set ``sid`` and the GRIDs' PS fields."""
     fixed_nodes: dict[int, set] = {}
     if sid is not None:
         try:
@@ -378,47 +386,90 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="fa
         ps = bdf.nodes[int(nid)].ps
         if ps:
             fixed_nodes.setdefault(int(nid), set()).update(str(ps))
+    out = {}
     for nid, comps in fixed_nodes.items():
         cc = sorted({int(c) - 1 for c in comps if c.isdigit() and c != "0"})
         if nid not in bdf.nodes:
             raise InputError(f"SPC on grid {nid}, which is not defined", source=source)
         if cc:
-            b.fix(nid, cc)
+            out[nid] = cc
+    return out
+
+
+def _rigid_links(bdf, ctx, source) -> list[tuple[int, list[int], list[int]]]:
+    """(independent grid, dependent grids, components 0..5) of every RBE2."""
+    links = []
     for r in bdf.rigid_elements.values():
         if r.type != "RBE2":  # pragma: no cover - guarded by _check_cards
             raise InputError(f"rigid element {r.type} {r.eid} is not supported", source=source)
         gm = [int(g) for g in r.Gmi]
         ix = ctx.index([int(r.gn)] + gm, f"RBE2 {r.eid}")
-        if not np.allclose(frames[ix], np.eye(3)):
+        if not np.allclose(ctx.frames[ix], np.eye(3)):
             raise InputError(f"RBE2 {r.eid}: grids with a displacement system CD other than basic are not "
                              "supported on rigid elements", source=source)
         comps = sorted({int(c) - 1 for c in str(r.cm) if c in "123456"})
         if not comps or not gm:
             raise InputError(f"RBE2 {r.eid}: no dependent grid or component", source=source)
-        b.add_rigid_link(int(r.gn), gm, comps)
+        links.append((int(r.gn), gm, comps))
+    return links
 
-    try:
-        model = b.build(parameters, autospc=autospc)
-    except ModelError as exc:
-        raise InputError(f"the deck does not make a model: {exc}", source=source) from None
-    fixed = np.zeros((0, 2), np.int64)
-    if autospc:
-        model, fixed = nodal_autospc(model)
+
+def _with_dampers(model, dblocks, dampers, parameters, source):
+    """The model with the deck's dampers as its viscous damping C (or without, ``dampers='none'``)."""
     if dblocks and dampers == "none":
         log.info("%s: %d damper(s) left out (dampers='none')", source, sum(x.n_elem for x in dblocks))
     elif dblocks:
+        from .bdf_dampers import attach_dampers
+
         none = parameters == "none" or (isinstance(parameters, (list, tuple)) and not parameters)
-        model = attach_dampers(model, dblocks, parameters=dampers == "factors" and not none,
-                               source=source)
-    subs = model.substructures
-    sub_elems = {s: model.elements.ids[model.elements.substructure == i] for i, s in enumerate(subs)}
-    prop_sub: dict[int, str] = {}
+        model = attach_dampers(model, dblocks, parameters=dampers == "factors" and not none, source=source)
+    return model
+
+
+def _property_substructures(bdf, label) -> dict:
+    """Property id -> substructure label (a sorted list when the property's elements are split)."""
+    prop_sub: dict[int, set] = {}
     for e in bdf.elements.values():
         pid = getattr(e, "pid", None)
         if isinstance(pid, (int, np.integer)) and pid > 0:
             prop_sub.setdefault(int(pid), set()).add(label(int(e.eid), f"{e.pid_ref.type} {pid}")
                                                      if e.pid_ref is not None else str(pid))
-    prop_sub = {p: next(iter(s)) if len(s) == 1 else sorted(s) for p, s in prop_sub.items()}
-    conventions = dict(lumped=lumped, wtmass=wtmass, k6rot=k6rot, autospc=autospc, spc_id=sid,
+    return {p: next(iter(s)) if len(s) == 1 else sorted(s) for p, s in prop_sub.items()}
+
+
+def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="factors") -> BdfResult:
+    """The model of a deck pyNastran has read (errors name the main deck; relocated by read_bdf)."""
+    source = str(path)
+    ignored = _check_cards(bdf, source)
+    conv = _conventions(bdf, mass, source)
+    node_ids, xyz, frames = _grids(bdf, source)
+    user = _element_labels(bdf, substructures, source)
+
+    def label(eid: int, default: str) -> str:
+        return user.get(eid, default)
+
+    ctx = el.Context(node_ids, xyz, frames, label, conv.lumped, conv.wtmass, source)
+    blocks, dblocks = _element_blocks(ctx, bdf, conv.k6rot, source)
+    b = ModelBuilder(name or Path(path).stem)
+    b.add_nodes(node_ids, xyz)
+    for blk in blocks:
+        b.add_block(blk)
+    sid = _spc_id(bdf, spc_id, source)
+    for nid, comps in _fixed_components(bdf, sid, node_ids, source).items():
+        b.fix(nid, comps)
+    for link in _rigid_links(bdf, ctx, source):
+        b.add_rigid_link(*link)
+    try:
+        model = b.build(parameters, autospc=conv.autospc)
+    except ModelError as exc:
+        raise InputError(f"the deck does not make a model: {exc}", source=source) from None
+    fixed = np.zeros((0, 2), np.int64)
+    if conv.autospc:
+        model, fixed = nodal_autospc(model)
+    model = _with_dampers(model, dblocks, dampers, parameters, source)
+    subs = model.substructures
+    sub_elems = {s: model.elements.ids[model.elements.substructure == i] for i, s in enumerate(subs)}
+    conventions = dict(lumped=conv.lumped, wtmass=conv.wtmass, k6rot=conv.k6rot, autospc=conv.autospc, spc_id=sid,
                        ignored_cards=ignored, dampers=0 if dampers == "none" else sum(x.n_elem for x in dblocks))
-    return BdfResult(model, prop_sub, sub_elems, node_ids, xyz, frames, Path(path).resolve(), conventions, fixed)
+    return BdfResult(model, _property_substructures(bdf, label), sub_elems, node_ids, xyz, frames,
+                     Path(path).resolve(), conventions, fixed)

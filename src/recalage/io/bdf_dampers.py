@@ -33,50 +33,13 @@ from ..fe.block import ElementBlock
 from ..fe.stack import ElementStack
 from ..model.model import ElementTable, Model, Piece
 from ..model.parameters import Parameter, Term
-from .bdf_elements import Context, _finite, cbush_blocks
+from .bdf_elements import Context, _finite, cbush_blocks, scalar_blocks
 from .bdf_frames import rotate_block
 
 log = logging.getLogger(__name__)
 
 #: cards read by this module (CBUSH and PBUSH are read by :mod:`recalage.io.bdf_elements` too)
 DAMPER_CARDS = ("CDAMP1", "CDAMP2", "PDAMP", "CVISC", "PVISC")
-
-
-def cdamp_blocks(ctx: Context, cards: list, card_type: str) -> list[ElementBlock]:
-    """Scalar dampers CDAMP1 (PDAMP) and CDAMP2: matrices in the block's ``k`` dict (piece ``"B"``)."""
-    rows: dict[tuple, list] = {}
-    for e in cards:
-        where = f"{card_type} {e.eid}"
-        if card_type == "CDAMP1":
-            if e.pid_ref is None or e.pid_ref.type != "PDAMP":
-                raise InputError(f"{where}: property {e.pid} is not a PDAMP", source=ctx.source)
-            b, label = e.pid_ref.b, ctx.label(int(e.eid), f"PDAMP {e.pid}")
-        else:
-            b, label = e.b, ctx.label(int(e.eid), "CDAMP2")
-        _finite(where, ctx.source, B=b)
-        if b < 0:
-            raise InputError(f"{where}: negative damping B = {b}", source=ctx.source)
-        ends = [(g, c) for g, c in zip(e.nodes, (e.c1, e.c2)) if g not in (None, 0)]
-        if not ends:
-            raise InputError(f"{where}: the damper connects no grid", source=ctx.source)
-        for g, c in ends:
-            if c is None or not 1 <= int(c) <= 6:
-                raise InputError(f"{where}: component {c} of grid {g} is not 1..6 (scalar points are not supported)",
-                                 source=ctx.source)
-        if len(ends) == 2 and ends[0] == ends[1]:
-            raise InputError(f"{where}: both ends are grid {ends[0][0]} component {ends[0][1]}", source=ctx.source)
-        key = tuple(int(c) - 1 for _, c in ends)
-        rows.setdefault(key, []).append((int(e.eid), [int(g) for g, _ in ends], float(b), label))
-    blocks = []
-    for comps, items in rows.items():
-        nodes = np.array([r[1] for r in items])
-        ctx.index(nodes, card_type)
-        B = np.array([r[2] for r in items])
-        pat = np.array([[1.0, -1.0], [-1.0, 1.0]]) if len(comps) == 2 else np.ones((1, 1))
-        blocks.append(ElementBlock(card_type, np.array([r[0] for r in items]), nodes, np.arange(len(comps)),
-                                   np.array(comps), {"B": B[:, None, None] * pat}, {},
-                                   np.array([r[3] for r in items], object), {"B": B}))
-    return blocks
 
 
 def cvisc_blocks(ctx: Context, cards: list) -> list[ElementBlock]:
@@ -117,8 +80,8 @@ def cvisc_blocks(ctx: Context, cards: list) -> list[ElementBlock]:
 def damper_blocks(ctx: Context, by_type: dict, bdf) -> list[ElementBlock]:
     """All damper blocks of a deck (CDAMP1/2 and CVISC popped from ``by_type``; CBUSH B read in place)."""
     blocks = []
-    blocks += cdamp_blocks(ctx, by_type.pop("CDAMP1", []), "CDAMP1")
-    blocks += cdamp_blocks(ctx, by_type.pop("CDAMP2", []), "CDAMP2")
+    blocks += scalar_blocks(ctx, by_type.pop("CDAMP1", []), "CDAMP1")
+    blocks += scalar_blocks(ctx, by_type.pop("CDAMP2", []), "CDAMP2")
     blocks += cvisc_blocks(ctx, by_type.pop("CVISC", []))
     bushes = [e for e in by_type.get("CBUSH", []) if e.pid_ref is not None and e.pid_ref.type == "PBUSH"
               and any(x not in (None, 0, 0.0) for x in (getattr(e.pid_ref, "Bi", None) or []))]

@@ -1,4 +1,4 @@
-"""Element blocks from pyNastran cards: CBAR, CBEAM, CROD/CONROD, CELAS1/2, CBUSH, CONM2.
+"""Element blocks from pyNastran cards: CBAR, CBEAM, CROD/CONROD, CELAS1/2 (CDAMP1/2), CBUSH, CONM2.
 
 Every function takes the cards of one type and a :class:`Context` (node table, displacement
 frames, substructure labels, mass conventions) and returns :class:`~recalage.fe.ElementBlock`
@@ -283,37 +283,80 @@ def rod_blocks(ctx: Context, cards: list, card_type: str) -> list[ElementBlock]:
     return [rotate_block(blk, ctx.frames[ii])]
 
 
-def celas_blocks(ctx: Context, cards: list, card_type: str) -> list[ElementBlock]:
-    """Scalar springs CELAS1 (PELAS) and CELAS2, on components of the grids' displacement axes."""
+@dataclass(frozen=True)
+class ScalarCard:
+    """How a scalar element card (spring or damper between two grid components) gives its value.
+
+    Attributes
+    ----------
+    prop : str or None
+        The property card that holds the value (``"PELAS"``, ``"PDAMP"``), None when the element
+        card holds it (CELAS2, CDAMP2).
+    value : str
+        The value's name, also the block's piece name (``"K"`` [N/m], ``"B"`` [N s/m]); the card
+        field is its lower case.
+    noun : str
+        What the element is, in messages.
+    damping : bool
+        A damper: a negative value is refused.
+    """
+
+    prop: str | None
+    value: str
+    noun: str
+    damping: bool = False
+
+
+#: scalar springs (stiffness K) and dampers (viscous damping B, read by :mod:`recalage.io.bdf_dampers`)
+SCALAR_CARDS = {"CELAS1": ScalarCard("PELAS", "K", "spring"), "CELAS2": ScalarCard(None, "K", "spring"),
+                "CDAMP1": ScalarCard("PDAMP", "B", "damper", True), "CDAMP2": ScalarCard(None, "B", "damper", True)}
+
+
+def _scalar_row(ctx: Context, e, card_type: str, spec: ScalarCard):
+    """(components, (eid, grids, value, substructure label)) of one scalar element card."""
+    where = f"{card_type} {e.eid}"
+    if spec.prop is not None:
+        if e.pid_ref is None or e.pid_ref.type != spec.prop:
+            raise InputError(f"{where}: property {e.pid} is not a {spec.prop}", source=ctx.source)
+        x, label = getattr(e.pid_ref, spec.value.lower()), ctx.label(int(e.eid), f"{spec.prop} {e.pid}")
+    else:
+        x, label = getattr(e, spec.value.lower()), ctx.label(int(e.eid), card_type)
+    _finite(where, ctx.source, **{spec.value: x})
+    if spec.damping and x < 0:
+        raise InputError(f"{where}: negative damping {spec.value} = {x}", source=ctx.source)
+    ends = [(g, c) for g, c in zip(e.nodes, (e.c1, e.c2)) if g not in (None, 0)]
+    if not ends:
+        raise InputError(f"{where}: the {spec.noun} connects no grid", source=ctx.source)
+    for g, c in ends:
+        if c is None or not 1 <= int(c) <= 6:
+            raise InputError(f"{where}: component {c} of grid {g} is not 1..6 (scalar points are not supported)",
+                             source=ctx.source)
+    if spec.damping and len(ends) == 2 and ends[0] == ends[1]:
+        raise InputError(f"{where}: both ends are grid {ends[0][0]} component {ends[0][1]}", source=ctx.source)
+    return tuple(int(c) - 1 for _, c in ends), (int(e.eid), [int(g) for g, _ in ends], float(x), label)
+
+
+def scalar_blocks(ctx: Context, cards: list, card_type: str) -> list[ElementBlock]:
+    """Scalar springs CELAS1 (PELAS), CELAS2 or dampers CDAMP1 (PDAMP), CDAMP2 (:data:`SCALAR_CARDS`).
+
+    On components of the grids' displacement axes; one block per set of components, its matrices
+    value * [[1, -1], [-1, 1]] (or [[1]] to ground) in the block's ``k`` dict, piece ``"K"`` or ``"B"``.
+    """
+    spec = SCALAR_CARDS[card_type]
     rows: dict[tuple, list] = {}
     for e in cards:
-        where = f"{card_type} {e.eid}"
-        if card_type == "CELAS1":
-            if e.pid_ref is None or e.pid_ref.type != "PELAS":
-                raise InputError(f"{where}: property {e.pid} is not a PELAS", source=ctx.source)
-            k, label = e.pid_ref.k, ctx.label(int(e.eid), f"PELAS {e.pid}")
-        else:
-            k, label = e.k, ctx.label(int(e.eid), "CELAS2")
-        _finite(where, ctx.source, K=k)
-        ends = [(g, c) for g, c in zip(e.nodes, (e.c1, e.c2)) if g not in (None, 0)]
-        if not ends:
-            raise InputError(f"{where}: the spring connects no grid", source=ctx.source)
-        for g, c in ends:
-            if c is None or not 1 <= int(c) <= 6:
-                raise InputError(f"{where}: component {c} of grid {g} is not 1..6 (scalar points are not supported)",
-                                 source=ctx.source)
-        key = tuple(int(c) - 1 for _, c in ends)
-        rows.setdefault(key, []).append((int(e.eid), [int(g) for g, _ in ends], float(k), label))
+        comps, row = _scalar_row(ctx, e, card_type, spec)
+        rows.setdefault(comps, []).append(row)
     blocks = []
     for comps, items in rows.items():
         eids = np.array([r[0] for r in items])
         nodes = np.array([r[1] for r in items])
         ctx.index(nodes, card_type)
-        K = np.array([r[2] for r in items])
+        x = np.array([r[2] for r in items])
         pat = np.array([[1.0, -1.0], [-1.0, 1.0]]) if len(comps) == 2 else np.ones((1, 1))
         blocks.append(ElementBlock(card_type, eids, nodes, np.arange(len(comps)), np.array(comps),
-                                   {"K": K[:, None, None] * pat}, {}, np.array([r[3] for r in items], object),
-                                   {"K": K}))
+                                   {spec.value: x[:, None, None] * pat}, {}, np.array([r[3] for r in items], object),
+                                   {spec.value: x}))
     return blocks
 
 

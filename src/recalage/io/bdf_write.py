@@ -94,45 +94,88 @@ def damping_factors(result: BdfResult, values=None, rtol: float = 1e-9) -> dict[
 DAMPER_PROPERTIES = {"CDAMP1": "PDAMP", "CVISC": "PVISC", "CBUSH": "PBUSH"}
 
 
-def _scale_dampers(bdf, result: BdfResult, changed: dict, next_pid: int, values) -> int:
+class _DeckUpdate:
+    """A deck read again to be written with new values: its cards, new ids, the cards that change.
+
+    Attributes
+    ----------
+    bdf : pyNastran BDF
+        Not cross-referenced; its cards are changed in place.
+    sub_of : dict of int to str
+        Element id -> substructure label of the model.
+    changed : dict of (str, int) to card
+        ``("M" | "P" | "E", id)`` -> the material, property or element card that changed.
+    """
+
+    def __init__(self, result: BdfResult):
+        self.bdf = load_deck(result.source, xref=False)
+        self.source = str(result.source)
+        self.sub_of = {int(e): s for s, ids in result.elements.items() for e in ids}
+        self.changed: dict[tuple, object] = {}
+        self._next_pid = max(list(self.bdf.properties) + [0]) + 1
+        self._next_mid = max(list(self.bdf.materials) + [0]) + 1
+
+    def change(self, kind: str, card_id: int, card) -> None:
+        self.changed[(kind, card_id)] = card
+
+    def own_property(self, pid: int, s: str, users):
+        """Property ``pid`` for substructure ``s`` alone: itself, or a clone with a new id (the
+        elements of ``s`` among ``users`` moved onto it) when elements of other substructures use it."""
+        prop = self.bdf.properties[pid]
+        if all(self.sub_of.get(e) == s for e in users):
+            return prop
+        prop = copy.deepcopy(prop)
+        prop.pid = self._next_pid
+        self.bdf.properties[prop.pid] = prop
+        self._next_pid += 1
+        for e in users:
+            if self.sub_of.get(e) == s:
+                self.bdf.elements[e].pid = prop.pid
+                self.change("E", e, self.bdf.elements[e])
+        return prop
+
+    def new_material(self, mat):
+        """A copy of material card ``mat`` under a new id (above the deck's largest)."""
+        mat = copy.deepcopy(mat)
+        mat.mid = self._next_mid
+        self.bdf.materials[mat.mid] = mat
+        self._next_mid += 1
+        return mat
+
+
+def _scale_damper_property(prop, fc: float) -> None:
+    if prop.type == "PDAMP":
+        prop.b *= fc
+    elif prop.type == "PVISC":
+        prop.ce *= fc
+        prop.cr = None if prop.cr is None else prop.cr * fc
+    elif prop.type == "PBUSH":
+        prop.Bi = [None if b is None else b * fc for b in prop.Bi]
+
+
+def _scale_dampers(up: _DeckUpdate, result: BdfResult, values) -> None:
     """Multiply the damping of each damper substructure by its factor (cloning a shared property)."""
-    sub_of = {int(e): s for s, ids in result.elements.items() for e in ids}
+    bdf = up.bdf
     for s, fc in damping_factors(result, values).items():
         if fc == 1.0:
             continue
-        mine = [e for e, lab in sub_of.items() if lab == s and e in bdf.elements
+        mine = [e for e, lab in up.sub_of.items() if lab == s and e in bdf.elements
                 and bdf.elements[e].type in ("CDAMP1", "CDAMP2", "CVISC", "CBUSH")]
         done = set()
         for eid in mine:
             e = bdf.elements[eid]
             if e.type == "CDAMP2":
                 e.b *= fc
-                changed[("E", eid)] = e
+                up.change("E", eid, e)
                 continue
             pid = int(e.pid)
             if pid in done:
                 continue
-            users = [k for k, x in bdf.elements.items() if getattr(x, "pid", None) == pid]
-            prop = bdf.properties[pid]
-            if any(sub_of.get(k) != s for k in users):  # shared with another substructure: a clone for this one
-                prop = copy.deepcopy(prop)
-                prop.pid = next_pid
-                bdf.properties[next_pid] = prop
-                next_pid += 1
-                for k in users:
-                    if sub_of.get(k) == s:
-                        bdf.elements[k].pid = prop.pid
-                        changed[("E", k)] = bdf.elements[k]
-            if prop.type == "PDAMP":
-                prop.b *= fc
-            elif prop.type == "PVISC":
-                prop.ce *= fc
-                prop.cr = None if prop.cr is None else prop.cr * fc
-            elif prop.type == "PBUSH":
-                prop.Bi = [None if b is None else b * fc for b in prop.Bi]
-            changed[("P", prop.pid)] = prop
+            users = [k for k, x in bdf.elements.items() if getattr(x, "pid", None) == pid]  # as the deck is now
+            prop = up.own_property(pid, s, users)
+            _scale_damper_property(prop, fc)
+            up.change("P", prop.pid, prop)
             done.add(prop.pid)
-    return next_pid
 
 
 def _mids(prop) -> list[int]:
@@ -173,15 +216,8 @@ def _scale_nsm(card, fm: float) -> None:
     card.nsm = [x * fm for x in nsm] if isinstance(nsm, list) else nsm * fm
 
 
-def _updated_deck(result: BdfResult, values):
-    factors = substructure_factors(result, values)
-    bdf = load_deck(result.source, xref=False)
-    changed: dict[tuple, object] = {}
-    next_pid = max(list(bdf.properties) + [0]) + 1
-    next_mid = max(list(bdf.materials) + [0]) + 1
-    # every (property -> substructures) and (material -> properties) use
-    elems = {**bdf.elements, **bdf.masses}
-    sub_of = {int(e): s for s, ids in result.elements.items() for e in ids}
+def _uses(bdf):
+    """(property -> its elements, material -> its properties, CONROD material -> its elements)."""
     prop_elems: dict[int, list[int]] = {}
     for eid, e in bdf.elements.items():
         pid = getattr(e, "pid", None)
@@ -191,71 +227,73 @@ def _updated_deck(result: BdfResult, values):
     for pid, p in bdf.properties.items():
         for m in _mids(p):
             mat_props.setdefault(m, set()).add(pid)
-    conrod_mats = {}
+    conrod_mats: dict[int, set] = {}
     for eid, e in bdf.elements.items():
         if e.type == "CONROD":
             conrod_mats.setdefault(e.mid, set()).add(eid)
+    return prop_elems, mat_props, conrod_mats
+
+
+def _scale_property(up: _DeckUpdate, prop, fk: float, fm: float, mat_props: dict, conrod_mats: dict) -> None:
+    """Scale a property of one substructure: spring rates, or its materials (a copy of a material
+    other properties or CONRODs use too) and non-structural mass."""
+    if prop.type == "PELAS":
+        prop.k = prop.k * fk
+    elif prop.type == "PBUSH":
+        prop.Ki = [None if k is None else k * fk for k in prop.Ki]
+    else:
+        mapping = {}
+        for mid in _mids(prop):
+            mat = up.bdf.materials.get(mid)
+            if mat is None:
+                raise InputError(f"{prop.type} {prop.pid}: material {mid} is not defined", source=up.source)
+            if not (mat_props.get(mid, set()) <= {prop.pid} and mid not in conrod_mats):  # shared: a copy
+                mat = up.new_material(mat)
+                mapping[mid] = mat.mid
+            _scale_material(mat, fk, fm)
+            up.change("M", mat.mid, mat)
+        _set_mids(prop, mapping)
+        _scale_nsm(prop, fm)
+    up.change("P", prop.pid, prop)
+
+
+def _scale_element(up: _DeckUpdate, eid: int, e, fk: float, fm: float) -> None:
+    """Scale the values an element card holds itself (CONM2 mass, CELAS2 rate, CONROD material)."""
+    if e.type == "CONM2":
+        e.mass *= fm
+        e.I = [x * fm for x in e.I]
+    elif e.type == "CELAS2":
+        e.k *= fk
+    elif e.type == "CONROD":
+        mat = up.new_material(up.bdf.materials[e.mid])
+        _scale_material(mat, fk, fm)
+        e.mid = mat.mid
+        _scale_nsm(e, fm)
+        up.change("M", mat.mid, mat)
+    else:
+        return
+    up.change("E", eid, e)
+
+
+def _updated_deck(result: BdfResult, values):
+    """(deck with the updated cards, substructure factors, the changed cards by (kind, id))."""
+    factors = substructure_factors(result, values)
+    up = _DeckUpdate(result)
+    bdf = up.bdf
+    prop_elems, mat_props, conrod_mats = _uses(bdf)
+    elems = {**bdf.elements, **bdf.masses}
     for s, (fk, fm) in factors.items():
         if fk == 1.0 and fm == 1.0:
             continue
-        mine = [eid for eid, lab in sub_of.items() if lab == s]
-        for pid in sorted({int(elems[e].pid) for e in mine if isinstance(getattr(elems[e], "pid", None),
-                                                                              (int, np.integer)) and elems[e].pid in bdf.properties}):
-            prop = bdf.properties[pid]
-            users = prop_elems.get(pid, [])
-            if any(sub_of.get(e) != s for e in users):  # split property: clone it for this substructure
-                prop = copy.deepcopy(prop)
-                prop.pid = next_pid
-                bdf.properties[next_pid] = prop
-                next_pid += 1
-                for e in users:
-                    if sub_of.get(e) == s:
-                        bdf.elements[e].pid = prop.pid
-                        changed[("E", e)] = bdf.elements[e]
-            if prop.type in ("PELAS",):
-                prop.k = prop.k * fk
-            elif prop.type == "PBUSH":
-                prop.Ki = [None if k is None else k * fk for k in prop.Ki]
-            else:
-                mapping = {}
-                for mid in _mids(prop):
-                    mat = bdf.materials.get(mid)
-                    if mat is None:
-                        raise InputError(f"{prop.type} {prop.pid}: material {mid} is not defined",
-                                         source=str(result.source))
-                    exclusive = mat_props.get(mid, set()) <= {prop.pid} and mid not in conrod_mats
-                    if not exclusive:
-                        mat = copy.deepcopy(mat)
-                        mat.mid = next_mid
-                        bdf.materials[next_mid] = mat
-                        mapping[mid] = next_mid
-                        next_mid += 1
-                    _scale_material(mat, fk, fm)
-                    changed[("M", mat.mid)] = mat
-                _set_mids(prop, mapping)
-                _scale_nsm(prop, fm)
-            changed[("P", prop.pid)] = prop
+        mine = [eid for eid, lab in up.sub_of.items() if lab == s]
+        pids = {int(elems[e].pid) for e in mine
+                if isinstance(getattr(elems[e], "pid", None), (int, np.integer)) and elems[e].pid in bdf.properties}
+        for pid in sorted(pids):  # a property split between substructures: a clone for this one
+            _scale_property(up, up.own_property(pid, s, prop_elems.get(pid, [])), fk, fm, mat_props, conrod_mats)
         for eid in mine:
-            e = elems[eid]
-            if e.type == "CONM2":
-                e.mass *= fm
-                e.I = [x * fm for x in e.I]
-                changed[("E", eid)] = e
-            elif e.type == "CELAS2":
-                e.k *= fk
-                changed[("E", eid)] = e
-            elif e.type == "CONROD":
-                mat = copy.deepcopy(bdf.materials[e.mid])
-                mat.mid = next_mid
-                bdf.materials[next_mid] = mat
-                next_mid += 1
-                _scale_material(mat, fk, fm)
-                e.mid = mat.mid
-                _scale_nsm(e, fm)
-                changed[("M", mat.mid)] = mat
-                changed[("E", eid)] = e
-    _scale_dampers(bdf, result, changed, next_pid, values)
-    return bdf, factors, changed
+            _scale_element(up, eid, elems[eid], fk, fm)
+    _scale_dampers(up, result, values)
+    return bdf, factors, up.changed
 
 
 def write_bdf_patch(path: str | os.PathLike, result: BdfResult, values=None) -> Path:
