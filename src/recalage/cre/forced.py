@@ -572,6 +572,14 @@ class ForcedCREProblem:
         grad = ge2 @ alpha - gD2 @ beta
         return CostResult.of(self.weights, e, np.asarray(grad, float))
 
+    def gauss_newton(self, values, free):
+        """J, its exact gradient and the Gauss-Newton matrix over the parameter indices ``free``: the
+        residual form of the forced CRE (:func:`recalage.cre.forced_gauss_newton.forced_gauss_newton`),
+        which the Gauss-Newton correction (:func:`recalage.updating.correct.correct`) runs on."""
+        from .forced_gauss_newton import forced_gauss_newton
+
+        return forced_gauss_newton(self, values, free)
+
     def data_gradient(self, values=None) -> np.ndarray:
         """dJ/dUt: the sensitivity of J to the measured receptances, shape (m, n_cases), complex.
 

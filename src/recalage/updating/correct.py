@@ -85,7 +85,12 @@ METHOD, FTOL, GTOL = "gauss-newton", 1e-9, 1e-5
 
 def gauss_newton_terms(problem: CREProblem, values, free):
     """J, dJ/dk and the Gauss-Newton matrix 2 J_r^T J_r over the parameter indices ``free``
-    (:class:`recalage.cre.gauss_newton.GaussNewtonTerms`), full-order or reduced problem."""
+    (:class:`recalage.cre.gauss_newton.GaussNewtonTerms`), full-order or reduced problem. A problem
+    with its own residual form (a ``gauss_newton(values, free)`` method returning the same terms,
+    e.g. :class:`recalage.cre.forced.ForcedCREProblem`) provides them itself."""
+    own = getattr(problem, "gauss_newton", None)
+    if callable(own):
+        return own(values, free)
     from ..reduction.problem import ReducedCREProblem
 
     if isinstance(problem, ReducedCREProblem):
@@ -181,11 +186,6 @@ def correct(problem: CREProblem, names, values=None, *, method: str = METHOD, ma
         blo = np.where(logscale, np.log(np.where(logscale, lo / k0, 1.0)), (lo - k0) / lin_scale)
         bhi = np.where(logscale, np.log(np.where(logscale, hi / k0, 1.0)), (hi - k0) / lin_scale)
     x0 = np.zeros(idx.size)
-    if method == "gauss-newton" and hasattr(problem, "n_cases"):
-        # the residual form and its Jacobian exist for modes only: an FRF problem is corrected by
-        # L-BFGS-B on its exact gradient
-        log.info("FRF data: correction by L-BFGS-B (no Gauss-Newton residual form for forced vibration yet)")
-        method = "L-BFGS-B"
 
     def gn(x):
         k = to_k(x)
@@ -233,10 +233,7 @@ def correct(problem: CREProblem, names, values=None, *, method: str = METHOD, ma
             res = so.minimize(fun, x0, jac=True, method="BFGS", options={"maxiter": max_iterations, "gtol": gtol})
         xf = res.x
         n_eval = count[0]
-        if hasattr(problem, "n_cases"):   # FRF data: no Gauss-Newton Hessian (forced vibration)
-            gx, Hx = fun(xf)[1] * J0, None
-        else:
-            t, gx, Hx = gn(xf)
+        t, gx, Hx = gn(xf)
         J_final, success, message = float(res.fun * J0), bool(res.success), str(res.message)
     k = to_k(xf)
     v = v0.copy()

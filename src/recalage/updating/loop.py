@@ -56,8 +56,8 @@ class UpdateSettings:
         reaches the optimum of a tightly converged L-BFGS-B (ftol 1e-15) to 4e-6 on a SYLDA 3k
         correction of 12 parameters in 11 evaluations, where L-BFGS-B with this loop's ftol/gtol
         stops 5e-4 from it after 50; on the whole SYLDA 3k update 139 evaluations instead of 547,
-        0.59x the CPU time (docs/reduction.md). FRF data are corrected by L-BFGS-B (no residual
-        form for forced vibration yet).
+        0.59x the CPU time (docs/reduction.md). FRF data: the same driver on the residual form of the forced CRE
+        (:mod:`recalage.cre.forced_gauss_newton`; beam-frf: the L-BFGS-B optimum to 2e-5, docs/frf.md).
     cumulative : bool
         Correct, in each iteration, the parameters selected in this and all earlier iterations.
         False: only this iteration's, as in the paper. Letting earlier corrections
