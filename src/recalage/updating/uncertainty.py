@@ -273,70 +273,120 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
     k = v[idx]
     logscale = k > 0
     scale = np.where(np.abs(k) > 0, np.abs(k), 1.0)
-    std = np.full(p, np.nan)
-    lstd = np.full(p, np.nan)
-    low = np.full(p, np.nan)
-    high = np.full(p, np.nan)
-    corr = np.full((p, p), np.nan)
-    warnings = [f"{n} ended at its {b} bound ({v[idx[names.index(n)]]:.6g}): the data ask for more than the "
-                "allowed range (a modelling error of another kind, or a wrong bound); no interval is given"
-                for n, b in bounds.items()]
+    out = _Intervals.empty(p)
+    warnings = _bound_warnings(bounds, names, v, idx)
     if free.size:
-        fi = idx[free]
-        if hessian is not None:
-            H = np.asarray(hessian, float)
-            if H.shape != (p, p) and H.shape != (free.size, free.size):
-                raise InputError(f"array 'hessian' has shape {H.shape}, expected ({p}, {p})")
-            if H.shape == (p, p):
-                H = H[np.ix_(free, free)]
-        else:
-            H = _hessian(problem, fi, v, logscale[free], scale[free], step)
+        H = _curvature(problem, hessian, p, free, idx, v, logscale, scale, step)
         ME = gradient_sensitivity(problem, [names[i] for i in free], v, nm)      # (p_free, q) in k units
         dkdx = np.where(logscale[free], k[free], scale[free])
         MEx = dkdx[:, None] * ME
-        S = MEx @ MEx.T
-        # scale-free eigen-analysis of the curvature (unit diagonal) for identifiability
-        d = np.sqrt(np.clip(np.diag(H), 1e-300, None))
-        Hn = H / d[:, None] / d[None, :]
-        lam, Q = np.linalg.eigh(Hn)
-        rel = lam / max(lam.max(), 1e-300)
-        if lam.max() <= 0:
-            warnings.append("J has no positive curvature in these parameters at the optimum: none is "
-                            "determined by the data")
-        tiny = IDENTIFIABLE_BELOW
-        for ev, vec in zip(rel, Q.T):
-            if ev < tiny:
-                comb = " ".join(f"{c:+.2f} {'log ' if logscale[free][t] else ''}{names[free[t]]}"
-                                for t, c in sorted(enumerate(vec), key=lambda tc: -abs(tc[1])) if abs(c) > 0.05)
-                warnings.append(f"the data do not determine the combination {comb} (relative curvature {ev:.1e}): "
-                                "these parameters are not separately identifiable; their intervals are not meaningful")
-        Hinv = (Q / np.where(rel >= tiny, lam, np.inf)) @ Q.T / d[:, None] / d[None, :]
-        C = Hinv @ S @ Hinv
+        Hinv, ident = _inverse_curvature(H, [names[i] for i in free], logscale[free])
+        warnings += ident
+        C = Hinv @ (MEx @ MEx.T) @ Hinv
+        out.fill(C, free, k, logscale, scale)
+        warnings += _correlation_warnings(out.correlation, names, free)
+    warnings += _noise_warnings(nm)
+    log.info("parameter uncertainty (%s): %s", nm.describe(),
+             {n: f"{s_:.3g}" for n, s_ in zip(names, out.std)})
+    return ParameterUncertainty(tuple(names), k.copy(), out.std, out.low, out.high, out.log_std, out.correlation,
+                                tuple(bounds), bounds, tuple(warnings), nm)
+
+
+def _bound_warnings(bounds: dict, names: list, v: np.ndarray, idx: np.ndarray) -> list[str]:
+    """One warning in words per parameter at a bound."""
+    return [f"{n} ended at its {b} bound ({v[idx[names.index(n)]]:.6g}): the data ask for more than the "
+            "allowed range (a modelling error of another kind, or a wrong bound); no interval is given"
+            for n, b in bounds.items()]
+
+
+def _curvature(problem, hessian, p: int, free, idx, v, logscale, scale, step: float) -> np.ndarray:
+    """d^2 J / dx^2 of the free parameters: the given ``hessian`` (p x p or free x free), else central
+    differences of the exact gradient."""
+    if hessian is None:
+        return _hessian(problem, idx[free], v, logscale[free], scale[free], step)
+    H = np.asarray(hessian, float)
+    if H.shape != (p, p) and H.shape != (free.size, free.size):
+        raise InputError(f"array 'hessian' has shape {H.shape}, expected ({p}, {p})")
+    return H[np.ix_(free, free)] if H.shape == (p, p) else H
+
+
+def _inverse_curvature(H: np.ndarray, names: list, logscale) -> tuple[np.ndarray, list[str]]:
+    """(H^-1 restricted to the identifiable directions, warnings naming the others).
+
+    The eigen-analysis is scale-free (H with unit diagonal): a direction whose relative curvature is
+    below IDENTIFIABLE_BELOW is named (its eigenvector) and left out of the inverse.
+    """
+    warnings = []
+    d = np.sqrt(np.clip(np.diag(H), 1e-300, None))
+    Hn = H / d[:, None] / d[None, :]
+    lam, Q = np.linalg.eigh(Hn)
+    rel = lam / max(lam.max(), 1e-300)
+    if lam.max() <= 0:
+        warnings.append("J has no positive curvature in these parameters at the optimum: none is "
+                        "determined by the data")
+    for ev, vec in zip(rel, Q.T):
+        if ev < IDENTIFIABLE_BELOW:
+            warnings.append(f"the data do not determine the combination {_combination(vec, names, logscale)} "
+                            f"(relative curvature {ev:.1e}): these parameters are not separately identifiable; "
+                            "their intervals are not meaningful")
+    Hinv = (Q / np.where(rel >= IDENTIFIABLE_BELOW, lam, np.inf)) @ Q.T / d[:, None] / d[None, :]
+    return Hinv, warnings
+
+
+def _combination(vec, names: list, logscale) -> str:
+    """A direction in the optimiser's variables in words, largest components first ("+0.71 log E_7 ...")."""
+    return " ".join(f"{c:+.2f} {'log ' if logscale[t] else ''}{names[t]}"
+                    for t, c in sorted(enumerate(vec), key=lambda tc: -abs(tc[1])) if abs(c) > 0.05)
+
+
+@dataclass
+class _Intervals:
+    """The arrays of a ParameterUncertainty under construction (nan where not determined)."""
+
+    std: np.ndarray
+    log_std: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    correlation: np.ndarray
+
+    @classmethod
+    def empty(cls, p: int) -> "_Intervals":
+        return cls(*(np.full(p, np.nan) for _ in range(4)), np.full((p, p), np.nan))
+
+    def fill(self, C: np.ndarray, free, k, logscale, scale) -> None:
+        """std, intervals and correlations of the free parameters from their covariance C in x."""
         sx = np.sqrt(np.clip(np.diag(C), 0, None))
         with np.errstate(invalid="ignore", divide="ignore"):
-            cr = C / sx[:, None] / sx[None, :]
-        corr[np.ix_(free, free)] = cr
+            self.correlation[np.ix_(free, free)] = C / sx[:, None] / sx[None, :]
         for t, i in enumerate(free):
-            lstd[i] = sx[t]
+            self.log_std[i] = sx[t]
             if logscale[i]:
-                std[i] = k[i] * sx[t]
-                low[i], high[i] = k[i] * np.exp(-Z95 * sx[t]), k[i] * np.exp(Z95 * sx[t])
+                self.std[i] = k[i] * sx[t]
+                self.low[i], self.high[i] = k[i] * np.exp(-Z95 * sx[t]), k[i] * np.exp(Z95 * sx[t])
             else:
-                std[i] = scale[i] * sx[t]
-                low[i], high[i] = k[i] - Z95 * std[i], k[i] + Z95 * std[i]
-        for a_ in range(free.size):
-            for b_ in range(a_ + 1, free.size):
-                if abs(cr[a_, b_]) > CORRELATION_WARN:
-                    warnings.append(f"{names[free[a_]]} and {names[free[b_]]} are correlated at {cr[a_, b_]:+.3f}: "
-                                    "the data determine mainly a combination of the two")
-    if nm.kind in ("peak", "reading") and nm.level is not None and np.max(nm.level) >= FIRST_ORDER_NOISE:
-        warnings.append(f"the noise is {100 * float(np.max(nm.level)):.3g} % of {'each mode peak' if nm.kind == 'peak' else 'each reading'}: "
-                        "the intervals are first-order and hold only if the corrected parameters are where the "
-                        "model's error is; at this level the localisation was measured to pick a parameter that "
-                        "compensates an error elsewhere (beam, 3 % of the peak: in 39 of 200 draws a density of "
-                        "another group instead of the erroneous stiffness, its interval excluding the truth; 69 % "
-                        "of the 95 % intervals held it); reduce the noise or check the result on other data")
-    log.info("parameter uncertainty (%s): %s", nm.describe(),
-             {n: f"{s_:.3g}" for n, s_ in zip(names, std)})
-    return ParameterUncertainty(tuple(names), k.copy(), std, low, high, lstd, corr, tuple(bounds), bounds,
-                                tuple(warnings), nm)
+                self.std[i] = scale[i] * sx[t]
+                self.low[i], self.high[i] = k[i] - Z95 * self.std[i], k[i] + Z95 * self.std[i]
+
+
+def _correlation_warnings(corr: np.ndarray, names: list, free) -> list[str]:
+    """The pairs of free parameters correlated beyond CORRELATION_WARN, in words."""
+    out = []
+    for a_, i in enumerate(free):
+        for j in free[a_ + 1:]:
+            if abs(corr[i, j]) > CORRELATION_WARN:
+                out.append(f"{names[i]} and {names[j]} are correlated at {corr[i, j]:+.3f}: "
+                           "the data determine mainly a combination of the two")
+    return out
+
+
+def _noise_warnings(nm: NoiseModel) -> list[str]:
+    """The warning of a noise level at which the first-order intervals were measured to under-cover."""
+    if not (nm.kind in ("peak", "reading") and nm.level is not None and np.max(nm.level) >= FIRST_ORDER_NOISE):
+        return []
+    what = "each mode peak" if nm.kind == "peak" else "each reading"
+    return [f"the noise is {100 * float(np.max(nm.level)):.3g} % of {what}: "
+            "the intervals are first-order and hold only if the corrected parameters are where the "
+            "model's error is; at this level the localisation was measured to pick a parameter that "
+            "compensates an error elsewhere (beam, 3 % of the peak: in 39 of 200 draws a density of "
+            "another group instead of the erroneous stiffness, its interval excluding the truth; 69 % "
+            "of the 95 % intervals held it); reduce the noise or check the result on other data"]
