@@ -57,6 +57,49 @@ def beam_draw(seed: int, noise: float, kind: str, gain: float = 1.5, bad: str | 
     return ModalData(clean.frequencies_hz, s, clean.sensors)
 
 
+_LINEAR: dict = {}
+
+
+def linear_reference(noise: float, kind: str) -> np.ndarray:
+    """Weights w of the exact first-order statistic of log E_7 alone at the truth, -H^-1 M E, over the
+    draw's standard normals in ``beam_draw``'s order (modes, then channels), shape (m N,).
+
+    On a draw, ``w @ zeta`` is what an ideal first-order estimator of the right parameter (E_7 alone,
+    linearised at the truth) gives, and |w| its exact std: its coverage on the same draws tells the
+    sampling luck of the draws themselves from what the procedure adds.
+    """
+    key = (noise, kind)
+    if key not in _LINEAR:
+        from recalage.cre import CREProblem
+        from recalage.cre.noise import NoiseModel
+        from recalage.examples.beam import beam_initial, beam_reference
+        from recalage.updating.uncertainty import _hessian, gradient_sensitivity
+
+        clean = beam_draw(0, 0.0, kind, bad=None)
+        p0 = CREProblem(beam_initial(), clean)
+        tv = beam_reference().values.copy()
+        idx = p0.model.parameter_index(["E_7"])
+        H = _hessian(p0, idx, tv, np.array([True]), np.abs(tv[idx]))
+        # the generator's noise: level x peak (or x |reading|) x zeta; the sign of a reading's noise
+        # enters through zeta, so the directions are |s| and the draws sign(s) zeta
+        ME = gradient_sensitivity(p0, ["E_7"], tv, NoiseModel(kind, noise)) * tv[idx][:, None]
+        _LINEAR[key] = -np.linalg.solve(H, ME)[0]
+    return _LINEAR[key]
+
+
+def linear_z(seed: int, noise: float, kind: str) -> float:
+    """The first-order statistic of :func:`linear_reference` on draw ``seed``, in units of its std."""
+    w = linear_reference(noise, kind)
+    clean = beam_draw(0, 0.0, kind, bad=None).shapes
+    zeta = np.random.default_rng(seed).standard_normal(clean.shape)
+    if kind != "peak":
+        zeta = zeta * np.sign(clean)
+    # gradient_sensitivity's columns: mode by mode, the channels whose std is not zero
+    keep = np.ones(clean.shape, bool) if kind == "peak" else clean != 0
+    z = np.concatenate([zeta[keep[:, j], j] for j in range(clean.shape[1])])
+    return float(w @ z / np.sqrt(w @ w))
+
+
 def one_draw(seed: int, noise: float, kind: str, given: bool, check: bool, assume: str | None = None) -> dict:
     from recalage.cre import CREProblem
     from recalage.cre.noise import NoiseModel
@@ -74,11 +117,13 @@ def one_draw(seed: int, noise: float, kind: str, given: bool, check: bool, assum
     out = {"seed": seed, "xi_T_final": res.final.xi_T, "stop": res.stop_reason, "xi_T_truth": xi_truth,
            "floor": res.noise_floor.value, "floor_low": res.noise_floor.low, "floor_high": res.noise_floor.high,
            "noise_level": float(np.asarray(res.noise_floor.noise.level)), "defective": list(res.sensors.defective)
-           if res.sensors else [], "parameters": {}}
+           if res.sensors else [], "parameters": {}, "linear_z": linear_z(seed, noise, kind),
+           "quantile": None if u is None else float(u.quantile)}
     if u is not None:
         for i, n in enumerate(u.names):
             true = E_REF if n.startswith("E_") else RHO_REF
             out["parameters"][n] = {"value": float(u.values[i]), "low": float(u.low[i]), "high": float(u.high[i]),
+                                    "log_std": float(u.log_std[i]),
                                     "true": true, "at_bound": n in u.bounds,
                                     "inside": bool(u.low[i] <= true <= u.high[i])}
     return out
@@ -105,7 +150,7 @@ def summarise(rows: list[dict], noise: float, kind: str) -> str:
             if not p["at_bound"] and p["low"] > 0:
                 # the error in units of the reported std of log k: mean ~0 and sd ~1 if the
                 # intervals are right; a mean away from 0 is a bias, an sd away from 1 a wrong scale
-                s = np.log(p["high"] / p["low"]) / (2 * 1.959963984540054)
+                s = p.get("log_std") or np.log(p["high"] / p["low"]) / (2 * 1.959963984540054)
                 zs.setdefault(n, []).append(np.log(p["value"] / p["true"]) / s)
     k = sum(sum(v) for v in per.values())
     n = sum(len(v) for v in per.values())
@@ -119,6 +164,14 @@ def summarise(rows: list[dict], noise: float, kind: str) -> str:
         z = np.asarray(zs.get(name, [np.nan]))
         lines.append(f"  {name}: {sum(v)} of {len(v)} ({100 * lo:.1f}-{100 * hi:.1f} %); error / std: mean "
                      f"{np.mean(z):+.2f}, sd {np.std(z):.2f}")
+    lz = np.array([r["linear_z"] for r in rows if r.get("linear_z") is not None])
+    if lz.size:
+        k_in = int(np.sum(np.abs(lz) <= 1.959963984540054))
+        lo, hi = binomial_interval(k_in, lz.size)
+        lines.append(f"reference on the same draws: the exact first-order statistic of E_7 alone at the truth inside "
+                     f"its 95 % interval in {k_in} of {lz.size} = {100 * k_in / lz.size:.1f} % ({100 * lo:.1f}-"
+                     f"{100 * hi:.1f} %); its mean {np.mean(lz):+.2f}, sd {np.std(lz):.2f} (exactly 0 and 1 over "
+                     "all draws: the draws' own luck)")
     xt = np.array([r["xi_T_truth"] for r in rows])
     fl = np.array([r["floor"] for r in rows])
     inb = np.array([r["floor_low"] <= r["xi_T_truth"] <= r["floor_high"] for r in rows])

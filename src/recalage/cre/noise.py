@@ -58,6 +58,13 @@ class NoiseModel:
         this shape (:meth:`estimated`).
     source : str
         Where the level comes from, in words (reported with the floor).
+    dof : float or None
+        Degrees of freedom of an estimated level (:func:`estimate_noise`: the Satterthwaite count
+        of the residuals' weighted sum of squares, less the fitted parameters); None for a level
+        that is known (given, or carried by the data). The intervals of
+        :func:`recalage.updating.uncertainty.parameter_uncertainty` then take Student's t quantile
+        with these degrees of freedom instead of the normal one: they account for the level's own
+        sampling error.
 
     Examples
     --------
@@ -68,6 +75,7 @@ class NoiseModel:
     kind: str
     level: object
     source: str = "given by the user"
+    dof: float | None = None
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -79,6 +87,8 @@ class NoiseModel:
         lv = np.asarray(self.level, dtype=float)
         if not np.all(np.isfinite(lv)) or np.any(lv < 0):
             raise InputError(f"noise level must be finite and non-negative, got {self.level!r}")
+        if self.dof is not None and not (np.isfinite(self.dof) and self.dof > 0):
+            raise InputError(f"noise 'dof' must be a positive number or None, got {self.dof!r}")
 
     @classmethod
     def of_peak(cls, level, source: str = "given by the user") -> "NoiseModel":
@@ -141,7 +151,7 @@ class NoiseModel:
 
     def scaled(self, factor: float, source: str | None = None) -> "NoiseModel":
         """The same shape of noise with every standard deviation times ``factor``."""
-        return NoiseModel(self.kind, np.asarray(self.level, float) * factor, source or self.source)
+        return NoiseModel(self.kind, np.asarray(self.level, float) * factor, source or self.source, self.dof)
 
     def describe(self) -> str:
         """The level in words, e.g. "0.94 % of each mode's peak, estimated from ..."."""
@@ -157,7 +167,8 @@ class NoiseModel:
         if self.level is None:
             return {"kind": self.kind, "level": None, "source": self.source}
         lv = np.asarray(self.level, float)
-        return {"kind": self.kind, "level": float(lv) if lv.size == 1 else lv.tolist(), "source": self.source}
+        return {"kind": self.kind, "level": float(lv) if lv.size == 1 else lv.tolist(), "source": self.source,
+                **({} if self.dof is None else {"dof": float(self.dof)})}
 
 
 def noise_directions(noise: NoiseModel, data) -> list[np.ndarray]:
@@ -292,12 +303,15 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
     w = _weights(problem, resp)
     obs = expc = 0.0
     n_eff = 0.0
+    frob = 0.0  # sum_j w_j^2 ||A_j||_F^2, A_j = Re(r_E^H G r_E): Var(obs) = 2 sigma^4 frob
     for j, (r, E) in enumerate(zip(resp, dirs)):
         G = problem.G[j]
         r0 = r.residual[:, 0]
         rE = r.residual[:, 1:]
         obs += w[j] * float(np.real(np.vdot(r0, G @ r0)))
-        expc += w[j] * float(np.real(np.einsum("iq,iq->", rE.conj(), G @ rE)))
+        A = np.real(rE.conj().T @ (G @ rE))
+        expc += w[j] * float(np.trace(A))
+        frob += w[j] ** 2 * float(np.sum(A * A.T))
         # hat matrix trace: Pi U_E = E + r_E; Hh E = Pi U_E -> tr(Hh) from the diagonal directions
         PU = rE + E
         nz = np.abs(E).max(axis=0) > 0
@@ -311,10 +325,13 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
         raise InputError("the noise level cannot be estimated from these data (no residual degrees of freedom)")
     corr = max(n_eff - n_parameters, 0.5 * n_eff) / n_eff if n_eff > 0 else 1.0
     level = float(np.sqrt(obs / (expc * corr)))
+    # Satterthwaite: obs ~ sigma^2 expc chi2(nu) / nu with nu = 2 E^2 / Var = expc^2 / frob, less the
+    # parameters fitted (as the level's correction)
+    dof = float(expc**2 / frob * corr) if frob > 0 else None
     log.info("noise estimated from the residuals: %.4g (%s), %.1f residual degrees of freedom, %d parameters",
              level, shape, n_eff, n_parameters)
     return NoiseModel(shape, level, f"estimated from the scatter of the sensor residuals ({n_eff:.0f} degrees of "
-                      "freedom; an upper bound if the model has errors)")
+                      "freedom; an upper bound if the model has errors)", dof)
 
 
 def resolve_noise(problem, values=None, noise: NoiseModel | None = None, *, n_parameters: int = 0) -> NoiseModel:

@@ -60,8 +60,8 @@ class ParameterUncertainty:
         Standard deviation [parameter units] (first order: k * std of log k for positive
         parameters); nan for a parameter at a bound.
     low, high : ndarray, shape (p,)
-        95 % interval [parameter units]; k exp(-+1.96 s) for positive parameters (s: the std of
-        log k), k -+ 1.96 std otherwise; nan at a bound.
+        95 % interval [parameter units]; k exp(-+q s) for positive parameters (s: the std of
+        log k), k -+ q std otherwise (q: ``quantile``, 1.96 for a known noise level); nan at a bound.
     log_std : ndarray, shape (p,)
         Standard deviation of the optimiser's variable (log k for positive parameters).
     correlation : ndarray, shape (p, p)
@@ -74,6 +74,10 @@ class ParameterUncertainty:
         Identifiability and bound warnings, in words.
     noise : NoiseModel
         The noise level the intervals are scaled by.
+    quantile : float
+        The multiplier of the standard deviation in the 95 % interval: the normal 1.96 for a known
+        noise level, Student's t with the estimate's degrees of freedom (``noise.dof``) for one
+        estimated from the data (about 1.98 for the beam's 108).
     """
 
     names: tuple
@@ -87,6 +91,7 @@ class ParameterUncertainty:
     bounds: dict = field(default_factory=dict)
     warnings: tuple = ()
     noise: NoiseModel | None = None
+    quantile: float = Z95
 
     def interval(self, name: str) -> tuple[float, float]:
         """The 95 % interval of one parameter."""
@@ -273,7 +278,7 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
     k = v[idx]
     logscale = k > 0
     scale = np.where(np.abs(k) > 0, np.abs(k), 1.0)
-    out = _Intervals.empty(p)
+    out = _Intervals.empty(p, interval_quantile(nm))
     warnings = _bound_warnings(bounds, names, v, idx)
     if free.size:
         H = _curvature(problem, hessian, p, free, idx, v, logscale, scale, step)
@@ -289,7 +294,22 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
     log.info("parameter uncertainty (%s): %s", nm.describe(),
              {n: f"{s_:.3g}" for n, s_ in zip(names, out.std)})
     return ParameterUncertainty(tuple(names), k.copy(), out.std, out.low, out.high, out.log_std, out.correlation,
-                                tuple(bounds), bounds, tuple(warnings), nm)
+                                tuple(bounds), bounds, tuple(warnings), nm, out.quantile)
+
+
+def interval_quantile(noise: NoiseModel) -> float:
+    """The multiplier of the std in a 95 % interval: 1.96, or Student's t with ``noise.dof`` degrees of
+    freedom when the level was estimated (the estimate's own scatter widens the interval).
+
+    >>> round(interval_quantile(NoiseModel.of_peak(0.01)), 3), round(interval_quantile(NoiseModel("peak", 0.01, "", 100.0)), 3)
+    (1.96, 1.984)
+    """
+    dof = getattr(noise, "dof", None)
+    if dof is None:
+        return Z95
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, dof))
 
 
 def _bound_warnings(bounds: dict, names: list, v: np.ndarray, idx: np.ndarray) -> list[str]:
@@ -348,10 +368,11 @@ class _Intervals:
     low: np.ndarray
     high: np.ndarray
     correlation: np.ndarray
+    quantile: float = Z95
 
     @classmethod
-    def empty(cls, p: int) -> "_Intervals":
-        return cls(*(np.full(p, np.nan) for _ in range(4)), np.full((p, p), np.nan))
+    def empty(cls, p: int, quantile: float = Z95) -> "_Intervals":
+        return cls(*(np.full(p, np.nan) for _ in range(4)), np.full((p, p), np.nan), quantile)
 
     def fill(self, C: np.ndarray, free, k, logscale, scale) -> None:
         """std, intervals and correlations of the free parameters from their covariance C in x."""
@@ -362,10 +383,11 @@ class _Intervals:
             self.log_std[i] = sx[t]
             if logscale[i]:
                 self.std[i] = k[i] * sx[t]
-                self.low[i], self.high[i] = k[i] * np.exp(-Z95 * sx[t]), k[i] * np.exp(Z95 * sx[t])
+                q = self.quantile * sx[t]
+                self.low[i], self.high[i] = k[i] * np.exp(-q), k[i] * np.exp(q)
             else:
                 self.std[i] = scale[i] * sx[t]
-                self.low[i], self.high[i] = k[i] - Z95 * self.std[i], k[i] + Z95 * self.std[i]
+                self.low[i], self.high[i] = k[i] - self.quantile * self.std[i], k[i] + self.quantile * self.std[i]
 
 
 def _correlation_warnings(corr: np.ndarray, names: list, free) -> list[str]:
