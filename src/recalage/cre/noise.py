@@ -297,13 +297,28 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
         return estimate_forced_noise(problem, values, shape=shape, n_parameters=n_parameters)
     if shape not in ("peak", "reading"):
         raise InputError(f"noise shape must be 'peak' or 'reading', got {shape!r}")
-    unit = NoiseModel(shape, 1.0, "unit")
-    dirs = noise_directions(unit, problem.data)
+    level, dof, n_eff = residual_scale(problem, values, NoiseModel(shape, 1.0, "unit"), n_parameters=n_parameters)
+    log.info("noise estimated from the residuals: %.4g (%s), %.1f residual degrees of freedom, %d parameters",
+             level, shape, n_eff, n_parameters)
+    return NoiseModel(shape, level, f"estimated from the scatter of the sensor residuals ({n_eff:.0f} degrees of "
+                      "freedom; an upper bound if the model has errors)", dof)
+
+
+def residual_scale(problem, values, noise: NoiseModel, *, n_parameters: int = 0) -> tuple[float, float | None, float]:
+    """How many times ``noise`` the scatter of the sensor residuals at ``values`` is: (factor, dof, n_eff).
+
+    At a fitted model the residuals r = Pi U - Ut are the noise filtered by the field fit,
+    E[r^H G r] = tr((I - Hh)^H G (I - Hh) Sigma); with Sigma = f^2 Sigma_noise, f^2 follows (the
+    fitted parameters counted as ``n_parameters`` more degrees of freedom). ``dof``: the
+    Satterthwaite degrees of freedom of f^2 (f^2 ~ chi2(dof) / dof under the noise alone); n_eff
+    the residual degrees of freedom (channels less the trace of the hat matrix).
+    """
+    dirs = noise_directions(noise, problem.data)
     resp = mode_responses(problem, problem.model.parse(values), dirs)
     w = _weights(problem, resp)
     obs = expc = 0.0
     n_eff = 0.0
-    frob = 0.0  # sum_j w_j^2 ||A_j||_F^2, A_j = Re(r_E^H G r_E): Var(obs) = 2 sigma^4 frob
+    frob = 0.0  # sum_j w_j^2 ||A_j||_F^2, A_j = Re(r_E^H G r_E): Var(obs) = 2 f^4 frob
     for j, (r, E) in enumerate(zip(resp, dirs)):
         G = problem.G[j]
         r0 = r.residual[:, 0]
@@ -324,14 +339,54 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
     if expc <= 0 or obs < 0:
         raise InputError("the noise level cannot be estimated from these data (no residual degrees of freedom)")
     corr = max(n_eff - n_parameters, 0.5 * n_eff) / n_eff if n_eff > 0 else 1.0
-    level = float(np.sqrt(obs / (expc * corr)))
-    # Satterthwaite: obs ~ sigma^2 expc chi2(nu) / nu with nu = 2 E^2 / Var = expc^2 / frob, less the
+    # Satterthwaite: obs ~ f^2 expc chi2(nu) / nu with nu = 2 E^2 / Var = expc^2 / frob, less the
     # parameters fitted (as the level's correction)
     dof = float(expc**2 / frob * corr) if frob > 0 else None
-    log.info("noise estimated from the residuals: %.4g (%s), %.1f residual degrees of freedom, %d parameters",
-             level, shape, n_eff, n_parameters)
-    return NoiseModel(shape, level, f"estimated from the scatter of the sensor residuals ({n_eff:.0f} degrees of "
-                      "freedom; an upper bound if the model has errors)", dof)
+    return float(np.sqrt(obs / (expc * corr))), dof, float(n_eff)
+
+
+#: a stated noise level is reported as not explaining the residuals below this probability
+NOISE_CHECK_LEVEL = 1e-3
+
+
+def check_stated_noise(problem, values, noise: NoiseModel, *, n_parameters: int = 0,
+                       level: float = NOISE_CHECK_LEVEL) -> str:
+    """In words, when a stated noise level (given, or carried by the data) does not explain the scatter
+    of the sensor residuals at ``values``; "" when it does or when the level was estimated.
+
+    The residuals' scale against the stated noise, f (:func:`residual_scale`), is f^2 ~ chi2(dof) / dof
+    under the stated noise alone: a two-sided probability below ``level`` is reported, with f.
+
+    >>> from recalage.cre import CREProblem
+    >>> from recalage.examples.beam import beam_reference
+    >>> from recalage.examples.beam_data import beam_measurements
+    >>> p = CREProblem(beam_reference(), beam_measurements(bad_sensor=None))       # 1 % of each peak
+    >>> check_stated_noise(p, None, NoiseModel.of_peak(0.01))
+    ''
+    >>> check_stated_noise(p, None, NoiseModel.of_peak(0.005))[:62]
+    'the sensor residuals scatter 1.9 times the stated noise (0.5 %'
+    """
+    from scipy.stats import chi2
+
+    if noise is None or noise.level is None or noise.dof is not None or _forced(problem) \
+            or noise.source.startswith("estimated"):
+        return ""
+    f, dof, _ = residual_scale(problem, values, noise, n_parameters=n_parameters)
+    if dof is None:
+        return ""
+    p = 2 * min(chi2.sf(f**2 * dof, dof), chi2.cdf(f**2 * dof, dof))
+    if p >= level:
+        return ""
+    what = noise.describe()
+    if f > 1:
+        return (f"the sensor residuals scatter {f:.2g} times the stated noise ({what}; noise alone gives that "
+                f"with probability {p:.1g}): the noise is larger than stated, or a model error remains that no "
+                "free parameter represents; the noise floor, the stopping target and the intervals use the "
+                "stated level and are then too small (give the noise level of the test, or let recalage "
+                "estimate it)")
+    return (f"the sensor residuals scatter only {f:.2g} times the stated noise ({what}; noise alone gives that "
+            f"with probability {p:.1g}): the noise is smaller than stated; the noise floor, the stopping target "
+            "and the intervals use the stated level and are then too large")
 
 
 def resolve_noise(problem, values=None, noise: NoiseModel | None = None, *, n_parameters: int = 0) -> NoiseModel:

@@ -11,7 +11,10 @@ import numpy as np
 
 from ..cre.problem import CREProblem, CREResult
 from ..errors import InputError, check_number
+from ..cre.forced_noise import is_forced
+from ..cre.noise import check_stated_noise
 from .correct import FTOL, GTOL, METHOD, METHODS, Correction, correct
+from .identifiability import hold_for_scale
 from .localise import Localisation, correctable_parts, localise
 from .sensors import SensorReport, check_sensors
 from .stopping import final_statistics, stop_targets
@@ -238,6 +241,10 @@ class UpdateResult:
     uncertainty : ParameterUncertainty or None
         Standard deviations, 95 % intervals and correlations of the corrected parameters at the
         final values (:mod:`recalage.updating.uncertainty`); None when nothing was corrected.
+    noise_check : str
+        When the noise level was stated (given, or carried by the data) and the sensor residuals
+        of the final model scatter significantly more (or less) than it, that in words
+        (:func:`recalage.cre.noise.check_stated_noise`; one of :meth:`limits`); "" otherwise.
     """
 
     iterations: tuple
@@ -247,6 +254,7 @@ class UpdateResult:
     problem: CREProblem = field(repr=False, default=None)
     noise_floor: object = None
     uncertainty: object = None
+    noise_check: str = ""
 
     @property
     def initial(self) -> Iteration:
@@ -297,6 +305,8 @@ class UpdateResult:
                          + "): never selected, it falls only through the corrections elsewhere; what stays "
                          "there is either shared with them (the kinetic part of a stiffness error) or an "
                          "error of those parts: give them parameters or check their model.")
+        if self.noise_check:
+            lines.append(f"noise: {self.noise_check}.")
         return lines
 
 
@@ -492,8 +502,11 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
     last = its[-1]
     its[-1] = dataclasses.replace(last, result=problem.evaluate(values))  # with the element maps
     out = UpdateResult(tuple(its), report, reason, values, problem)
-    floor, unc = final_statistics(problem, values, list(out.parameters), noise, say)
-    return dataclasses.replace(out, noise_floor=floor, uncertainty=unc)
+    floor, unc = final_statistics(problem, values, list(out.parameters), noise, say, xi_T=its[-1].xi_T)
+    stated = check_stated_noise(problem, values, floor.noise, n_parameters=len(out.parameters))
+    if stated:
+        say(f"noise: {stated}")
+    return dataclasses.replace(out, noise_floor=floor, uncertainty=unc, noise_check=stated)
 
 
 def _restart(problem: CREProblem, start: LoopState, names, say):
@@ -552,9 +565,13 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
     tried = []  # (xi_T, problem, cor, new, sel, free, note)
     why_prev = ""
     first = True
+    order = [lab for lab, _ in loc.ranking()]
     for d, sel in rungs:
         own = _free_of(model, sel, allowed)
         free = list(dict.fromkeys(done + own)) if (s.cumulative or not first) else own
+        held = []
+        if not is_forced(problem):  # modal data do not see K and M scaled together: never free that scale
+            free, held = hold_for_scale(model, free, values, order, keep=done)
         if done and set(free) <= set(done) and (s.cumulative or not first):
             # the same parameters as the last correction, from where it ended: nothing to gain
             what = (f"delta {s.delta:g}: " if first else f"widened to delta {d:.3g}: ") + ", ".join(sel)
@@ -575,6 +592,10 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
         lead = (f"{loc.describe()}; " if first else "") + (why_prev + "; " if why_prev else "")
         what = (f"delta {s.delta:g}: " if first else f"widened to delta {d:.3g}: ") + ", ".join(sel)
         note = f"{what}; xi_T {res.xi_T:.3f} -> {new.xi_T:.3f} % ({100 * gain:+.1f} %)"
+        if held:
+            note += (f" ({', '.join(held)} held at {'its' if len(held) == 1 else 'their'} value: with "
+                     f"{'it' if len(held) == 1 else 'them'} free too, the stiffness and mass of the model could "
+                     "scale together, which leaves the modes unchanged)")
         if new.xi_T <= target and not hit:
             return prob, (cor, new, sel, free, lead + note), True
         tried.append((new.xi_T, prob, cor, new, sel, free, lead + note, hit))

@@ -7,6 +7,7 @@ estimated from the residuals of that fit): going below it would fit the noise.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -49,14 +50,45 @@ def stop_targets(problem, values, settings, noise, n_parameters: int, say=None) 
     return float(fl.high), (0.0 if level is None else fl.quantile(1 - level))
 
 
-def final_statistics(problem, values, names, noise, say=None) -> tuple[NoiseFloor | None, ParameterUncertainty | None]:
+def final_statistics(problem, values, names, noise, say=None, xi_T: float | None = None
+                     ) -> tuple[NoiseFloor | None, ParameterUncertainty | None]:
     """The floor at the final values and the uncertainty of the corrected parameters ``names``
-    (modes or FRFs: :mod:`recalage.cre.forced_noise`)."""
+    (modes or FRFs: :mod:`recalage.cre.forced_noise`).
+
+    When the final ``xi_T`` [%] lies above the floor's band, the noise does not explain the misfit:
+    the intervals are widened by xi_T / floor (:func:`misfit_factor`), as if the part the noise
+    does not explain (a model error no free parameter represents) were noise of the same form.
+    """
     floor = floor_at(problem, values, noise, len(names))
     unc = None
     if names:
-        unc = parameter_uncertainty(problem, names, values, floor.noise)
+        f = misfit_factor(floor, xi_T)
+        nm = floor.noise
+        if f > 1:
+            nm = nm.scaled(f, source=f"{nm.source}, times {f:.3g} for the misfit it does not explain")
+        unc = parameter_uncertainty(problem, names, values, nm)
+        if f > 1:
+            unc = dataclasses.replace(unc, warnings=unc.warnings + (
+                f"xi_T {xi_T:.3f} % is above the noise floor's band ({floor.low:.3f}-{floor.high:.3f} %, floor "
+                f"{floor.value:.3f} %): the noise does not explain the misfit; the intervals are widened "
+                f"{f:.3g} times (xi_T / floor), as if the part of xi_T the noise does not explain (a model error "
+                "no free parameter represents) were noise of the same form; a corrected value may still carry "
+                "part of that error",))
         if say is not None:
             for w in unc.warnings:
                 say(f"uncertainty: {w}")
     return floor, unc
+
+
+def misfit_factor(floor: NoiseFloor | None, xi_T: float | None) -> float:
+    """xi_T / floor when ``xi_T`` lies above the floor's 90 % band, else 1: the factor on the noise
+    level that makes the floor's expectation equal the misfit (the reduced-chi-square scaling of
+    least squares, applied only where the noise alone is unlikely to give the misfit).
+
+    >>> fl = NoiseFloor(0.085, 0.060, 0.109, np.zeros(1), "", None)
+    >>> misfit_factor(fl, 0.100), round(misfit_factor(fl, 0.152), 3)
+    (1.0, 1.788)
+    """
+    if floor is None or xi_T is None or not np.isfinite(xi_T) or not floor.value > 0 or xi_T <= floor.high:
+        return 1.0
+    return float(xi_T / floor.value)

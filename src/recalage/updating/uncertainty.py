@@ -31,6 +31,7 @@ import numpy as np
 from ..cre.noise import NoiseModel, noise_directions, resolve_noise
 from ..cre.responses import mode_responses
 from ..errors import InputError
+from .identifiability import scale_invariance, scale_warning
 
 log = logging.getLogger(__name__)
 
@@ -286,7 +287,7 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
         dkdx = np.where(logscale[free], k[free], scale[free])
         MEx = dkdx[:, None] * ME
         Hinv, ident = _inverse_curvature(H, [names[i] for i in free], logscale[free])
-        warnings += ident
+        warnings += ident + _scale_warnings(problem, [names[i] for i in free], v, logscale[free])
         C = Hinv @ (MEx @ MEx.T) @ Hinv
         out.fill(C, free, k, logscale, scale)
         warnings += _correlation_warnings(out.correlation, names, free)
@@ -351,6 +352,14 @@ def _inverse_curvature(H: np.ndarray, names: list, logscale) -> tuple[np.ndarray
                             "their intervals are not meaningful")
     Hinv = (Q / np.where(rel >= IDENTIFIABLE_BELOW, lam, np.inf)) @ Q.T / d[:, None] / d[None, :]
     return Hinv, warnings
+
+
+def _scale_warnings(problem, names: list, v, logscale) -> list[str]:
+    """The warning of a common stiffness-and-mass scale among ``names`` (modal data only)."""
+    from ..cre.forced_noise import is_forced
+
+    d = None if is_forced(problem) else scale_invariance(problem.model, names, v)
+    return [] if d is None else [scale_warning(d, names, logscale)]
 
 
 def _combination(vec, names: list, logscale) -> str:
