@@ -92,6 +92,10 @@ def test_the_python_blocks_of_the_default_tier_run_in_order():
             assert h.stop_reason == "converged" and "E_7" in h.parameters
             assert abs(h.parameters["E_7"] / E_REF - 1) < 0.01          # the planted +10 % corrected
             assert ns["result"].xi_T > h.final.xi_T
+        if i == 1:   # the noise block: a stated level (1 % of each reading) the data do not have
+            h = ns["history"]
+            assert h.stop_reason != "converged" and not h.at_bounds
+            assert "times the stated noise" in h.noise_check and abs(h.parameters["E_7"] / E_REF - 1) < 0.01
     assert ns["fl"].low <= ns["fl"].value <= ns["fl"].high and "E_7" in ns["u"].to_dict()
 
 

@@ -400,112 +400,193 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
     """
     s = settings or UpdateSettings()
     say = progress or (lambda msg: None)
-    report = None
+    problem, report = _checked(problem, check, sensor_options, say, start)
+    run = _Run.begin(problem, s, report, say, noise, adapter, on_evaluation, on_iteration, sensor_options, start)
+    reason = _rounds(run, check, None if start is None else start.stop_reason)
+    return _finish(run, reason)
+
+
+def _checked(problem, check: bool, sensor_options, say, start):
+    """The problem on the data the loop works on, and the sensor report: (problem, report).
+
+    A resume takes the checkpoint's data and report; otherwise the sensor check runs (``check``)."""
     if start is not None:
-        report = start.sensors
-        problem = problem.with_data(start.data)
-    elif check:
-        report = check_sensors(problem, progress=say, **(sensor_options or {}))
-        if report.actions:
-            problem = problem.with_data(report.data)
-    model = problem.model
-    values = model.values.copy()
-    initial = values.copy()
-    names = model.parameter_names
-    allowed = None if s.parameters is None else set(s.parameters)
-    candidates = correctable_parts(model, s.parameters, s.exclude)
-    if start is None:
-        res = problem.evaluate(values, element_maps=False)  # element maps: for the final model only, below
-        loc0 = localise(res, delta=s.delta, include=s.include, exclude=s.exclude, candidates=candidates)
-        its = [Iteration(0, (), (), dict(zip(names, values)), res, loc0,
-                         reason="initial model; " + loc0.describe())]
-        say(f"iteration 0: xi_T = {res.xi_T:.3f} %")
-        if loc0.uncorrectable:
-            say(f"iteration 0: {loc0.describe()}")
-    else:
-        its, values, res = _restart(problem, start, names, say)
-    reason = "max iterations"
-    if not candidates:
-        reason = "nothing to correct"
-        say("no substructure owns a free parameter: nothing to correct")
-    done: list[str] = [] if start is None else list(start.done)
-    k = its[-1].number
-    if start is not None and start.xi_0 is not None:
-        xi_0, widen = start.xi_0, _target(problem, values, s, done, noise)[1]
-    else:
-        xi_0, widen = _target(problem, values, s, done, noise, say)  # the stopping and widening targets [%]
-    saved = on_iteration or (lambda state: None)
-    if start is None:
-        saved(LoopState(report, problem.data, tuple(its), (), None, xi_0))
-    stopped = None if start is None else start.stop_reason  # a resumed loop that had decided to stop
-    for round_ in range(2):  # the second round only after the final sensor re-check changed the data
-        while k < s.max_iterations and candidates and stopped is None:
-            if res.xi_T <= xi_0:
-                reason = "converged"
-                break
-            k += 1
-            loc = localise(res, delta=s.delta, include=s.include, exclude=s.exclude, candidates=candidates)
-            problem, best, accepted = _iterate(problem, adapter, loc, res, values, done, s, allowed, say, k,
-                                               on_evaluation, widen)
-            if best is None:  # no correction lowered xi_T at all
-                reason = "no progress"
-                break
-            cor, new, sel, free, why = best
-            done = list(dict.fromkeys(done + list(free)))
-            values, res = cor.values, new
-            its.append(Iteration(k, tuple(sel), tuple(free), dict(zip(names, values)), res, loc, cor, reason=why))
-            say(f"iteration {k}: xi_T = {res.xi_T:.3f} % ({why})")
-            xi_0, widen = _target(problem, values, s, done, noise, say)
-            if not accepted:
-                reason = "no progress"
-                saved(LoopState(report, problem.data, tuple(its), tuple(done), "no progress", xi_0))
-                break
-            if s.recheck_sensors:
-                rep2 = check_sensors(problem, progress=say, values=values, **(sensor_options or {}))
-                if rep2.actions:
-                    problem = problem.with_data(rep2.data)
-                    res = problem.evaluate(values, element_maps=False)
-                    report = _merge_reports(report, rep2)
-            saved(LoopState(report, problem.data, tuple(its), tuple(done), None, xi_0))
+        return problem.with_data(start.data), start.sensors
+    if not check:
+        return problem, None
+    report = check_sensors(problem, progress=say, **(sensor_options or {}))
+    return (problem.with_data(report.data) if report.actions else problem), report
+
+
+@dataclass
+class _Run:
+    """The state of one :func:`update` while it runs (what its steps share and change)."""
+
+    problem: CREProblem
+    s: UpdateSettings
+    report: SensorReport | None
+    say: Callable
+    noise: object
+    adapter: object
+    on_evaluation: object
+    sensor_options: dict | None
+    saved: Callable
+    model: object            # the model after the sensor check (fixed for the run)
+    initial: np.ndarray      # its starting values
+    names: list
+    allowed: set | None
+    candidates: tuple
+    its: list
+    values: np.ndarray
+    res: CREResult
+    done: list
+    k: int
+    xi_0: float = 0.0
+    widen: float = 0.0
+
+    @classmethod
+    def begin(cls, problem, s, report, say, noise, adapter, on_evaluation, on_iteration, sensor_options,
+              start: LoopState | None) -> "_Run":
+        """Iteration 0 (or the iterations of a resumed loop) and the first stopping targets."""
+        model = problem.model
+        values = model.values.copy()
+        names = model.parameter_names
+        candidates = correctable_parts(model, s.parameters, s.exclude)
+        if start is None:
+            res = problem.evaluate(values, element_maps=False)  # element maps: for the final model only
+            loc0 = localise(res, delta=s.delta, include=s.include, exclude=s.exclude, candidates=candidates)
+            its = [Iteration(0, (), (), dict(zip(names, values)), res, loc0, reason="initial model; " + loc0.describe())]
+            say(f"iteration 0: xi_T = {res.xi_T:.3f} %")
+            if loc0.uncorrectable:
+                say(f"iteration 0: {loc0.describe()}")
+            its_v = values
         else:
-            if candidates and stopped is None:
-                reason = "converged" if res.xi_T <= xi_0 else "max iterations"
-        reason = stopped or reason
-        if reason == "max iterations" and res.xi_T <= xi_0:
+            its, its_v, res = _restart(problem, start, names, say)
+        if not candidates:
+            say("no substructure owns a free parameter: nothing to correct")
+        run = cls(problem, s, report, say, noise, adapter, on_evaluation, sensor_options,
+                  on_iteration or (lambda state: None), model, values.copy(), names,
+                  None if s.parameters is None else set(s.parameters), candidates, its, its_v, res,
+                  [] if start is None else list(start.done), its[-1].number)
+        if start is not None and start.xi_0 is not None:
+            run.xi_0, run.widen = start.xi_0, _target(problem, run.values, s, run.done, noise)[1]
+        else:
+            run.retarget()
+        if start is None:
+            run.save(None)
+        return run
+
+    def retarget(self) -> None:
+        """The stopping and widening targets [%] at the current values."""
+        self.xi_0, self.widen = _target(self.problem, self.values, self.s, self.done, self.noise, self.say)
+
+    def save(self, stop_reason: str | None) -> None:
+        """A checkpoint of where the loop stands."""
+        self.saved(LoopState(self.report, self.problem.data, tuple(self.its), tuple(self.done), stop_reason,
+                             self.xi_0))
+
+
+def _rounds(run: _Run, check: bool, stopped: str | None) -> str:
+    """The localise-correct iterations, and once more after the final sensor check changed the data:
+    the stop reason."""
+    s = run.s
+    reason = "max iterations" if run.candidates else "nothing to correct"
+    for round_ in range(2):  # the second round only after the final sensor re-check changed the data
+        reason = stopped or _iterations(run, stopped, reason)
+        if reason == "max iterations" and run.res.xi_T <= run.xi_0:
             reason = "converged"
-        if not (check and s.final_sensor_check and round_ == 0 and len(its) > 1 and reason == "converged"):
+        if not (check and s.final_sensor_check and round_ == 0 and len(run.its) > 1 and reason == "converged"):
             break
-        # the channels again, against the updated (converged) model: a small fault (a gain of a few
-        # percent) hides behind the initial model's own error and shows once that is corrected; a
-        # model that did not converge still has an error of its own that would look like faulty
-        # channels next to it (SYLDA at 3.9k DOF: a radial ACU channel), so it is not re-checked
-        rep2 = check_sensors(problem, progress=say, values=values, remove=False, **(sensor_options or {}))
-        if not rep2.actions:
+        if not _final_sensor_check(run):
             break
-        say("final sensor check against the updated model: " + ", ".join(
-            f"{'/'.join(a.sensors)} {a.diagnosis}" for a in rep2.actions))
-        problem = problem.with_data(rep2.data)
-        res = problem.evaluate(values, element_maps=False)
-        report = _merge_reports(report, rep2)
-        xi_0, widen = _target(problem, values, s, done, noise, say)
-        last = its[-1]
-        its[-1] = dataclasses.replace(last, result=res, reason=last.reason + "; then the final sensor check "
+    return reason
+
+
+def _iterations(run: _Run, stopped: str | None, reason: str) -> str:
+    """Iterate until xi_T <= xi_0, no progress or max_iterations: the stop reason (``reason`` unchanged
+    when no iteration could run)."""
+    while run.k < run.s.max_iterations and run.candidates and stopped is None:
+        if run.res.xi_T <= run.xi_0:
+            return "converged"
+        run.k += 1
+        if not _one_iteration(run):
+            return "no progress"
+    if run.candidates and stopped is None:
+        return "converged" if run.res.xi_T <= run.xi_0 else "max iterations"
+    return reason
+
+
+def _one_iteration(run: _Run) -> bool:
+    """Localise, correct (with the widening ladder), re-evaluate: False when the loop must stop."""
+    s, k = run.s, run.k
+    loc = localise(run.res, delta=s.delta, include=s.include, exclude=s.exclude, candidates=run.candidates)
+    run.problem, best, accepted = _iterate(run.problem, run.adapter, loc, run.res, run.values, run.done, s,
+                                           run.allowed, run.say, k, run.on_evaluation, run.widen)
+    if best is None:  # no correction lowered xi_T at all
+        return False
+    cor, new, sel, free, why = best
+    run.done = list(dict.fromkeys(run.done + list(free)))
+    run.values, run.res = cor.values, new
+    run.its.append(Iteration(k, tuple(sel), tuple(free), dict(zip(run.names, run.values)), run.res, loc, cor,
+                             reason=why))
+    run.say(f"iteration {k}: xi_T = {run.res.xi_T:.3f} % ({why})")
+    run.retarget()
+    if not accepted:
+        run.save("no progress")
+        return False
+    if s.recheck_sensors:
+        rep2 = check_sensors(run.problem, progress=run.say, values=run.values, **(run.sensor_options or {}))
+        if rep2.actions:
+            run.problem = run.problem.with_data(rep2.data)
+            run.res = run.problem.evaluate(run.values, element_maps=False)
+            run.report = _merge_reports(run.report, rep2)
+    run.save(None)
+    return True
+
+
+def _final_sensor_check(run: _Run) -> bool:
+    """The channels again, against the updated (converged) model: True when it changed the data.
+
+    A small fault (a gain of a few percent) hides behind the initial model's own error and shows
+    once that is corrected; a model that did not converge still has an error of its own that would
+    look like faulty channels next to it (SYLDA at 3.9k DOF: a radial ACU channel), so it is not
+    re-checked (the caller's condition).
+    """
+    rep2 = check_sensors(run.problem, progress=run.say, values=run.values, remove=False,
+                         **(run.sensor_options or {}))
+    if not rep2.actions:
+        return False
+    run.say("final sensor check against the updated model: " + ", ".join(
+        f"{'/'.join(a.sensors)} {a.diagnosis}" for a in rep2.actions))
+    run.problem = run.problem.with_data(rep2.data)
+    run.res = run.problem.evaluate(run.values, element_maps=False)
+    run.report = _merge_reports(run.report, rep2)
+    run.retarget()
+    last = run.its[-1]
+    run.its[-1] = dataclasses.replace(last, result=run.res, reason=last.reason + "; then the final sensor check "
                                       "against the updated model handled " + ", ".join(
                                           "/".join(a.sensors) for a in rep2.actions))
+    return True
+
+
+def _finish(run: _Run, reason: str) -> UpdateResult:
+    """The significance step, the final evaluation (with element maps), the floor, the intervals and
+    the check of a stated noise level."""
+    s, problem, values, its = run.s, run.problem, run.values, run.its
     if s.prune and len(its) > 1:
-        step = _prune(problem, its, values, initial, dataclasses.replace(s, xi_0=xi_0), adapter, say, noise,
-                      len(_free_of(model, candidates, allowed)))
+        step = _prune(problem, its, values, run.initial, dataclasses.replace(s, xi_0=run.xi_0), run.adapter,
+                      run.say, run.noise, len(_free_of(run.model, run.candidates, run.allowed)))
         if step is not None:
             problem, it = step
             its.append(it)
-            values, res = it.correction.values, it.result
+            values = it.correction.values
     last = its[-1]
     its[-1] = dataclasses.replace(last, result=problem.evaluate(values))  # with the element maps
-    out = UpdateResult(tuple(its), report, reason, values, problem)
-    floor, unc = final_statistics(problem, values, list(out.parameters), noise, say, xi_T=its[-1].xi_T)
+    out = UpdateResult(tuple(its), run.report, reason, values, problem)
+    floor, unc = final_statistics(problem, values, list(out.parameters), run.noise, run.say, xi_T=its[-1].xi_T)
     stated = check_stated_noise(problem, values, floor.noise, n_parameters=len(out.parameters))
     if stated:
-        say(f"noise: {stated}")
+        run.say(f"noise: {stated}")
     return dataclasses.replace(out, noise_floor=floor, uncertainty=unc, noise_check=stated)
 
 
