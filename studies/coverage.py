@@ -203,6 +203,9 @@ def main(argv=None) -> int:
     ap.add_argument("--assume", choices=("peak", "reading"),
                     help="shape of the noise assumed by the estimate (default: the true one, --kind)")
     ap.add_argument("--seed0", type=int, default=1000)
+    ap.add_argument("--reference-only", action="store_true",
+                    help="only the exact first-order statistic of E_7 at the truth over the draws (no update): "
+                         "the coverage an ideal first-order estimator has on these seeds")
     ap.add_argument("--json")
     ap.add_argument("--from-json", help="summarise the draws of an earlier run's --json file")
     from recalage.compute import add_compute_arguments, compute_executor, settings_from_arguments
@@ -214,6 +217,14 @@ def main(argv=None) -> int:
             print(summarise(json.load(fh), a.noise, a.kind))
         return 0
     t0 = time.perf_counter()
+    if a.reference_only:
+        lz = np.array([linear_z(s, a.noise, a.kind) for s in range(a.seed0, a.seed0 + a.draws)])
+        k = int(np.sum(np.abs(lz) <= 1.959963984540054))
+        lo, hi = binomial_interval(k, lz.size)
+        print(f"exact first-order statistic of E_7 alone at the truth, seeds {a.seed0}-{a.seed0 + a.draws - 1}: "
+              f"inside its 95 % interval in {k} of {lz.size} = {100 * k / lz.size:.2f} % ({100 * lo:.1f}-{100 * hi:.1f} %); "
+              f"mean {np.mean(lz):+.3f}, sd {np.std(lz):.3f}")
+        return 0
     rows = []
     compute = settings_from_arguments(a)
     if compute.distributed:
