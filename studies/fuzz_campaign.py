@@ -18,6 +18,8 @@ Usage::
 
     python studies/fuzz_campaign.py --n 10000 [--workers 2] [--timeout 30] [--seed 0]
     python studies/fuzz_campaign.py --replay study-npz:1234      # one case, with its traceback
+    python studies/fuzz_campaign.py --n 10000 --first 2000 --count 1000 --json s2.json  # cases 2000-2999
+    python studies/fuzz_campaign.py --merge s*.json               # the table of the shards together
 
 A case is reproducible from its family and seed. ``tests/io/test_fuzz_campaign.py`` runs a few
 hundred cases in the test suite.
@@ -658,12 +660,20 @@ class Worker:
         self.proc.join(5)
 
 
-def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None) -> dict:
-    """Run ``n`` cases in ``workers`` processes; returns ``{"counts", "examples", "by_family", "seconds"}``."""
+def job_list(n: int, seed0: int, fam: list[str]) -> list[tuple[str, int]]:
+    """The campaign's cases ``(family, seed)``, in order: a shard is a slice of this list."""
+    return [(fam[i % len(fam)], seed0 + i) for i in range(n)]
+
+
+def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, first: int = 0,
+             count: int | None = None) -> dict:
+    """Run cases ``first .. first + count`` (default: all ``n``) of the ``n``-case job list in ``workers``
+    processes; returns ``{"counts", "examples", "by_family", "seconds", "cases"}``."""
     root = Path(tempfile.mkdtemp(prefix="recalage-fuzz-"))
     sets = build_fixtures(root / "fixtures")
     fam = families(sets)
-    jobs = [(fam[i % len(fam)], seed0 + i) for i in range(n)]
+    jobs = job_list(n, seed0, fam)[first:None if count is None else first + count]
+    n = len(jobs)
     counts = dict.fromkeys(OUTCOMES, 0)
     by_family: dict = {}
     examples: dict = {k: [] for k in OUTCOMES if k != "ok"}
@@ -677,7 +687,7 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None) ->
         nonlocal done
         counts[kind] += 1
         by_family.setdefault(job[0], dict.fromkeys(OUTCOMES, 0))[kind] += 1
-        if kind in examples and len(examples[kind]) < 12:
+        if kind in examples and (len(examples[kind]) < 12 or kind in FAILURES):  # every failure kept
             examples[kind].append((f"{job[0]}:{job[1]}", detail))
         done += 1
         if progress and done % 500 == 0:
@@ -715,7 +725,26 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None) ->
             if w.proc.is_alive():
                 w.kill()
         shutil.rmtree(root, ignore_errors=True)
-    return {"counts": counts, "examples": examples, "by_family": by_family, "seconds": time.monotonic() - t0}
+    return {"counts": counts, "examples": examples, "by_family": by_family, "seconds": time.monotonic() - t0,
+            "cases": [jobs[0][1], jobs[-1][1]] if jobs else []}
+
+
+def merge(results: list[dict]) -> dict:
+    """One result from the shards' results (``--json`` files of ``--first/--count`` runs)."""
+    out = {"counts": dict.fromkeys(OUTCOMES, 0), "examples": {k: [] for k in OUTCOMES if k != "ok"},
+           "by_family": {}, "seconds": 0.0, "cases": []}
+    for r in results:
+        for k, v in r["counts"].items():
+            out["counts"][k] += v
+        for f, cc in r["by_family"].items():
+            dst = out["by_family"].setdefault(f, dict.fromkeys(OUTCOMES, 0))
+            for k, v in cc.items():
+                dst[k] += v
+        for k, ex in r["examples"].items():
+            out["examples"][k] += [tuple(e) for e in ex][: None if k in FAILURES else 12 - len(out["examples"][k])]
+        out["seconds"] += r["seconds"]
+        out["cases"].append(r.get("cases", []))
+    return out
 
 
 def table(result: dict) -> str:
@@ -741,7 +770,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="first seed")
     ap.add_argument("--replay", help="FAMILY:SEED: run one case here and print its outcome and traceback")
     ap.add_argument("--json", help="also write the counts and examples to this file")
+    ap.add_argument("--first", type=int, default=0,
+                    help="run only cases FIRST.. of the --n-case job list (a shard; same cases as the whole run)")
+    ap.add_argument("--count", type=int, help="with --first: number of cases of the shard")
+    ap.add_argument("--merge", nargs="+", metavar="JSON", help="print the table of shards' --json files, run nothing")
     a = ap.parse_args(argv)
+    if a.merge:
+        print(table(merge([json.loads(Path(f).read_text()) for f in a.merge])))
+        return 0
     if a.replay:
         fam, seed = a.replay.rsplit(":", 1)
         root = Path(tempfile.mkdtemp(prefix="recalage-fuzz-"))
@@ -753,7 +789,8 @@ def main(argv=None) -> int:
         o = _cli(args, d) if args is not None else _api(fam, d, target)
         print(f"{o.kind}: {o.detail}")
         return 0
-    res = campaign(a.n, a.workers, a.timeout, a.seed, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    res = campaign(a.n, a.workers, a.timeout, a.seed, progress=lambda m: print(m, file=sys.stderr, flush=True),
+                   first=a.first, count=a.count)
     print(table(res))
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1))
