@@ -347,36 +347,43 @@ def _load_model(ctx: _Ctx, m: dict, params: list | None):
         from .model.from_matrices import model_from_matrices
         from .io.matrices import read_dof_labels, read_matrix
 
-        def mat(v, key):
+        sources = {}  # matrix label (as model_from_matrices names it) -> its file, for the error messages
+
+        def mat(v, key, label=None):
             p = str(v)
             var = None
             if ":" in p and not _exists(ctx.dir / p) and not _exists(Path(p)):
                 p, var = p.rsplit(":", 1)
-            return read_matrix((ctx.resolve(p, key), var))
+            path = ctx.resolve(p, key)
+            if label:
+                sources[label] = str(path) + (f":{var}" if var else "")
+            return read_matrix((path, var))
 
         kk = m["k"] if isinstance(m["k"], dict) else {"all": m["k"]}
-        kp = {s: mat(v, f"model.k.{s}") for s, v in kk.items()}
+        kp = {s: mat(v, f"model.k.{s}", f"K {s}") for s, v in kk.items()}
         mp = None
         if "m" in m:
-            mp = {s: mat(v, f"model.m.{s}") for s, v in m["m"].items()} if isinstance(m["m"], dict) else \
-                mat(m["m"], "model.m")
+            mp = {s: mat(v, f"model.m.{s}", f"M {s}") for s, v in m["m"].items()} if isinstance(m["m"], dict) \
+                else mat(m["m"], "model.m", "M")
         n = next(iter(kp.values())).shape[0]
         lab = None if "dof_labels" not in m else read_dof_labels(ctx.resolve(m["dof_labels"], "model.dof_labels"), n)
         def damping(key):  # model.c / model.d: one file (whole) or a table substructure -> file
             if key not in m:
                 return None
             v = m[key]
-            return {s: mat(x, f"model.{key}.{s}") for s, x in v.items()} if isinstance(v, dict) else \
-                mat(v, f"model.{key}")
+            fam = key.upper()
+            return {s: mat(x, f"model.{key}.{s}", f"{fam} {s}") for s, x in v.items()} if isinstance(v, dict) \
+                else mat(v, f"model.{key}", fam)
 
         try:
             model = model_from_matrices(kp, mp, dof_labels=lab,
-                                        k0=mat(m["k0"], "model.k0") if "k0" in m else None,
-                                        m0=mat(m["m0"], "model.m0") if "m0" in m else None,
+                                        k0=mat(m["k0"], "model.k0", "K0") if "k0" in m else None,
+                                        m0=mat(m["m0"], "model.m0", "M0") if "m0" in m else None,
                                         parameters=_parameter_specs(ctx, params) if params else None,
                                         name=Path(ctx.path).stem, c_pieces=damping("c"), d_pieces=damping("d"),
-                                        c0=mat(m["c0"], "model.c0") if "c0" in m else None,
-                                        d0=mat(m["d0"], "model.d0") if "d0" in m else None)
+                                        c0=mat(m["c0"], "model.c0", "C0") if "c0" in m else None,
+                                        d0=mat(m["d0"], "model.d0", "D0") if "d0" in m else None,
+                                        sources=sources)
         except InputError as exc:
             raise exc if exc.source else ctx.err(f"[model]: {exc}") from None
     else:

@@ -9,6 +9,7 @@ so a 1-based measured-DOF index is directly a node id. Node coordinates are plac
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Mapping
 
 import numpy as np
@@ -19,6 +20,13 @@ from ..fe.dofs import DofMap
 from .builder import ParameterSpec, legacy_parameters
 from .model import Model, Piece
 from .parameters import Parameter, Term
+
+
+def _checked_csr(name: str, a, n: int | None, source: str | None = None) -> sp.csr_matrix:
+    try:
+        return _as_csr(name, a, n)
+    except InputError as exc:
+        raise InputError(str(exc), source=source) if source else exc from None
 
 
 def _as_csr(name: str, a, n: int | None) -> sp.csr_matrix:
@@ -45,15 +53,84 @@ def _as_csr(name: str, a, n: int | None) -> sp.csr_matrix:
     return m
 
 
-def _check_dissipative(name: str, a: sp.csr_matrix) -> None:
-    """A damping matrix must not create energy: no negative diagonal entry, and (up to 2000 DOF,
-    where a dense check is cheap) no negative eigenvalue below round-off."""
+DENSE_CHECK = 2000  # up to this many DOF the definiteness checks are exact (a dense eigen/Cholesky: < 1 s)
+
+
+def semidefinite_violation(a: sp.csr_matrix, dof_name=None) -> str | None:
+    """Why the symmetric ``a`` is not positive semi-definite, or None.
+
+    Necessary checks at any size, O(nnz): no negative diagonal entry, every 2 x 2 principal minor
+    ``a_ii a_jj - a_ij^2`` non-negative (to round-off); up to :data:`DENSE_CHECK` DOF, the smallest
+    eigenvalue. ``dof_name(i)`` names the 0-based DOF ``i`` in the message.
+
+    >>> semidefinite_violation(sp.csr_matrix(np.array([[2.0, -1.0], [-1.0, 2.0]]))) is None
+    True
+    >>> semidefinite_violation(sp.csr_matrix(np.array([[1.0, 3.0], [3.0, 1.0]])))
+    'entry (DOF 1, DOF 2) = 3 exceeds sqrt(a_ii a_jj) = 1'
+    """
+    name = dof_name or (lambda i: f"DOF {i + 1}")
     if not a.nnz:
-        return
+        return None
     scale = abs(a).max()
-    if np.any(a.diagonal() < -1e-12 * scale) or (
-            a.shape[0] <= 2000 and np.linalg.eigvalsh(a.toarray())[0] < -1e-8 * scale):
-        raise InputError(f"matrix '{name}' is not positive semi-definite: a damping matrix dissipates energy")
+    d = a.diagonal()
+    i = int(np.argmin(d))
+    if d[i] < -1e-12 * scale:
+        return f"diagonal entry {d[i]:.4g} at {name(i)}"
+    coo = a.tocoo()
+    off = coo.row < coo.col
+    r, c, v = coo.row[off], coo.col[off], coo.data[off] / scale  # scaled: no overflow at 1e200
+    dd = np.clip(d / scale, 0.0, None)
+    excess = v * v - dd[r] * dd[c] * (1 + 1e-8) - 1e-24
+    if np.any(excess > 0):
+        k = int(np.argmax(excess))
+        return (f"entry ({name(int(r[k]))}, {name(int(c[k]))}) = {v[k] * scale:.4g} exceeds sqrt(a_ii a_jj) = "
+                f"{np.sqrt(dd[r[k]] * dd[c[k]]) * scale:.4g}")
+    if a.shape[0] <= DENSE_CHECK:
+        w = np.linalg.eigvalsh(a.toarray() / scale)[0]
+        if w < -1e-8:
+            return f"its smallest eigenvalue is {w * scale:.4g} (largest entry {scale:.4g})"
+    return None
+
+
+def _check_dissipative(name: str, a: sp.csr_matrix, source=None) -> None:
+    """A damping matrix must not create energy: positive semi-definite (:func:`semidefinite_violation`)."""
+    why = semidefinite_violation(a)
+    if why:
+        raise InputError(f"matrix '{name}' is not positive semi-definite (a damping matrix dissipates energy): {why}",
+                         source=source)
+
+
+def _check_definite(K: sp.csr_matrix, M: sp.csr_matrix, k_pieces: dict, m_pieces: dict, dof_name, sources) -> None:
+    """K and M positive semi-definite and K + s M positive definite (else the eigensolver fails later,
+    naming no file): an InputError naming the matrix (its file when ``sources`` has it) and the DOF."""
+    files = ", ".join(dict.fromkeys(Path(str(v)).name for v in sources.values())) if sources else ""
+    for fam, whole, pieces in (("K", K, k_pieces), ("M", M, m_pieces)):
+        why = semidefinite_violation(whole, dof_name)
+        if not why:
+            continue
+        for label, a in pieces.items():  # the piece at fault, when one is (its file)
+            w = semidefinite_violation(a, dof_name)
+            if w:
+                raise InputError(f"{'stiffness' if fam == 'K' else 'mass'} matrix '{label}' is not positive "
+                                 f"semi-definite: {w}", source=(sources or {}).get(label))
+        raise InputError(f"the assembled {'stiffness' if fam == 'K' else 'mass'} matrix is not positive "
+                         f"semi-definite: {why}" + (f" (files: {files})" if files else ""))
+    null = np.flatnonzero((K.diagonal() <= 0) & (M.diagonal() <= 0))
+    if null.size:
+        raise InputError(f"{dof_name(int(null[0]))} has neither stiffness nor mass in any matrix ({null.size} such "
+                         "DOF): K - sigma M is singular (a mechanism); remove the DOF or give it stiffness"
+                         + (f" (files: {files})" if files else ""))
+    n = K.shape[0]
+    if n <= DENSE_CHECK:
+        import scipy.linalg as sla
+
+        s = (2 * np.pi * 0.1) ** 2  # the eigensolver's default shift
+        try:
+            sla.cho_factor((K + s * M).toarray())
+        except np.linalg.LinAlgError:
+            raise InputError("K + s M is singular to round-off (s = (2 pi 0.1 Hz)^2): a mechanism (DOFs with neither "
+                             "stiffness to the supports nor mass) or matrices of very different scales"
+                             + (f" (files: {files})" if files else "")) from None
 
 
 def dof_map_from_labels(n: int, dof_labels=None) -> DofMap:
@@ -83,7 +160,7 @@ def dof_map_from_labels(n: int, dof_labels=None) -> DofMap:
 
 def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_labels=None, k0=None, m0=None,
                         parameters=None, name: str = "", c_pieces=None, d_pieces=None, c0=None,
-                        d0=None) -> Model:
+                        d0=None, sources=None) -> Model:
     """Affine model from matrix pieces.
 
     Parameters
@@ -111,6 +188,13 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
         complex stiffness, e.g. Nastran's K4 or G K) per substructure, or whole.
     c0, d0 : matrix, optional
         Fixed damping parts (substructure ``"fixed"``).
+    sources : mapping of str to str, optional
+        The file each matrix came from, by label (``"K <sub>"``, ``"M <sub>"`` or ``"M"``, ``"K0"``,
+        ``"M0"``, ``"C <sub>"`` or ``"C"``, ``"C0"``, same for D): errors about a matrix name its file.
+
+    The matrices are checked: real, square, one size, finite, symmetric; K, M and each damping
+    matrix positive semi-definite (entry by entry; exactly up to 2,000 DOF) and K + s M positive
+    definite up to 2,000 DOF (no mechanism); an :class:`InputError` names the matrix and the DOF.
 
     Returns
     -------
@@ -119,7 +203,12 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
     """
     if not isinstance(k_pieces, Mapping) or not k_pieces:
         raise InputError("k_pieces must be a non-empty mapping substructure -> matrix")
+    sources = {str(k): str(v) for k, v in (sources or {}).items()}
     n = None
+
+    def _as_csr(label, a, n):  # the matrix's checks, an error naming its file when known
+        return _checked_csr(label, a, n, sources.get(label))
+
     K: dict[str, sp.csr_matrix] = {}
     for s, a in k_pieces.items():
         K[str(s)] = _as_csr(f"K {s}", a, n)
@@ -146,7 +235,8 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
         else:
             dd = {"damping": _as_csr(fam, pieces, n)}
         for s, a in dd.items():
-            _check_dissipative(f"{fam} {s}", a)
+            label = fam if s == "damping" and not isinstance(pieces, Mapping) else f"{fam} {s}"
+            _check_dissipative(label, a, sources.get(label))
         damp[fam] = (dd, None if fixed is None else _as_csr(f"{fam}0", fixed, n))
     any_fixed = fixed_k is not None or fixed_m is not None or any(f is not None for _, f in damp.values())
     subs = list(dict.fromkeys(list(K) + list(M) + [s for dd, _ in damp.values() for s in dd]
@@ -164,6 +254,17 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
         if fixed is not None:
             dp[fam].append(Piece(f"fixed/matrix/{fam}", idx["fixed"], fixed))
     dofmap = dof_map_from_labels(n, dof_labels)
+    lab = dofmap.free_labels()
+
+    def dof_name(i):
+        node, comp = lab[i]
+        return f"DOF {i + 1} (node {int(node)}, {'T1 T2 T3 R1 R2 R3'.split()[int(comp)]})"
+
+    k_all = {**{f"K {s}": a for s, a in K.items()}, **({"K0": fixed_k} if fixed_k is not None else {})}
+    m_all = ({"M": M["mass"]} if whole_mass else {f"M {s}": a for s, a in M.items()})
+    if fixed_m is not None:
+        m_all["M0"] = fixed_m
+    _check_definite(sum(k_all.values()), sum(m_all.values()), k_all, m_all, dof_name, sources)
     parameters = legacy_parameters(parameters)
     if parameters is None:
         specs = ([ParameterSpec(f"K_{s}", s, "stiffness_factor") for s in K]
