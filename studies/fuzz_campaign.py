@@ -20,6 +20,7 @@ Usage::
     python studies/fuzz_campaign.py --replay study-npz:1234      # one case, with its traceback
     python studies/fuzz_campaign.py --n 10000 --first 2000 --count 1000 --json s2.json  # cases 2000-2999
     python studies/fuzz_campaign.py --merge s*.json               # the table of the shards together
+    (with --json a shard saves its result every 100 cases; --resume runs the rest of a killed shard)
 
 A case is reproducible from its family and seed. ``tests/io/test_fuzz_campaign.py`` runs a few
 hundred cases in the test suite.
@@ -666,17 +667,35 @@ def job_list(n: int, seed0: int, fam: list[str]) -> list[tuple[str, int]]:
 
 
 def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, first: int = 0,
-             count: int | None = None) -> dict:
+             count: int | None = None, save=None, resume: dict | None = None) -> dict:
     """Run cases ``first .. first + count`` (default: all ``n``) of the ``n``-case job list in ``workers``
-    processes; returns ``{"counts", "examples", "by_family", "seconds", "cases"}``."""
+    processes; returns ``{"counts", "examples", "by_family", "seconds", "cases", "done"}``.
+
+    ``save(result)`` is called every 100 cases with the result so far (``done``: the seeds run);
+    ``resume``: such a partial result, whose cases are not run again (a shard killed half-way)."""
     root = Path(tempfile.mkdtemp(prefix="recalage-fuzz-"))
     sets = build_fixtures(root / "fixtures")
     fam = families(sets)
     jobs = job_list(n, seed0, fam)[first:None if count is None else first + count]
-    n = len(jobs)
+    shard = [jobs[0][1], jobs[-1][1]] if jobs else []
     counts = dict.fromkeys(OUTCOMES, 0)
     by_family: dict = {}
     examples: dict = {k: [] for k in OUTCOMES if k != "ok"}
+    seeds: list[int] = []
+    seconds0 = 0.0
+    if resume:
+        counts.update(resume["counts"])
+        by_family = {f: dict(c) for f, c in resume["by_family"].items()}
+        examples = {k: [tuple(e) for e in v] for k, v in resume["examples"].items()}
+        seeds = list(resume["done"])
+        seconds0 = resume["seconds"]
+        ran = set(seeds)
+        jobs = [j for j in jobs if j[1] not in ran]
+    n = len(jobs)
+
+    def snapshot():
+        return {"counts": counts, "examples": examples, "by_family": by_family,
+                "seconds": seconds0 + time.monotonic() - t0, "cases": shard, "done": seeds}
     ctx = mp.get_context("fork")
     pool = [Worker(ctx, sets, root) for _ in range(workers)]
     t0 = time.monotonic()
@@ -690,6 +709,9 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, fi
         if kind in examples and (len(examples[kind]) < 12 or kind in FAILURES):  # every failure kept
             examples[kind].append((f"{job[0]}:{job[1]}", detail))
         done += 1
+        seeds.append(job[1])
+        if save and done % 100 == 0:
+            save(snapshot())
         if progress and done % 500 == 0:
             progress(f"{done}/{n} cases, {time.monotonic() - t0:.0f} s: "
                      + ", ".join(f"{k} {v}" for k, v in counts.items() if v))
@@ -725,8 +747,7 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, fi
             if w.proc.is_alive():
                 w.kill()
         shutil.rmtree(root, ignore_errors=True)
-    return {"counts": counts, "examples": examples, "by_family": by_family, "seconds": time.monotonic() - t0,
-            "cases": [jobs[0][1], jobs[-1][1]] if jobs else []}
+    return snapshot()
 
 
 def merge(results: list[dict]) -> dict:
@@ -774,6 +795,8 @@ def main(argv=None) -> int:
                     help="run only cases FIRST.. of the --n-case job list (a shard; same cases as the whole run)")
     ap.add_argument("--count", type=int, help="with --first: number of cases of the shard")
     ap.add_argument("--merge", nargs="+", metavar="JSON", help="print the table of shards' --json files, run nothing")
+    ap.add_argument("--resume", action="store_true",
+                    help="with --json: the file holds a partial result (saved every 100 cases): run the rest")
     a = ap.parse_args(argv)
     if a.merge:
         print(table(merge([json.loads(Path(f).read_text()) for f in a.merge])))
@@ -789,11 +812,17 @@ def main(argv=None) -> int:
         o = _cli(args, d) if args is not None else _api(fam, d, target)
         print(f"{o.kind}: {o.detail}")
         return 0
+    def save(res):  # atomically: a shard killed while saving keeps its previous snapshot
+        tmp = Path(a.json + ".tmp")
+        tmp.write_text(json.dumps(res, indent=1))
+        os.replace(tmp, a.json)
+
+    resume = json.loads(Path(a.json).read_text()) if a.resume and a.json and Path(a.json).exists() else None
     res = campaign(a.n, a.workers, a.timeout, a.seed, progress=lambda m: print(m, file=sys.stderr, flush=True),
-                   first=a.first, count=a.count)
+                   first=a.first, count=a.count, save=save if a.json else None, resume=resume)
     print(table(res))
     if a.json:
-        Path(a.json).write_text(json.dumps(res, indent=1))
+        save(res)
     return 0
 
 
