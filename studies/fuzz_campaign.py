@@ -667,12 +667,13 @@ def job_list(n: int, seed0: int, fam: list[str]) -> list[tuple[str, int]]:
 
 
 def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, first: int = 0,
-             count: int | None = None, save=None, resume: dict | None = None) -> dict:
+             count: int | None = None, save=None, resume: dict | None = None, budget: float | None = None) -> dict:
     """Run cases ``first .. first + count`` (default: all ``n``) of the ``n``-case job list in ``workers``
     processes; returns ``{"counts", "examples", "by_family", "seconds", "cases", "done"}``.
 
     ``save(result)`` is called every 100 cases with the result so far (``done``: the seeds run);
-    ``resume``: such a partial result, whose cases are not run again (a shard killed half-way)."""
+    ``resume``: such a partial result, whose cases are not run again (a shard killed half-way);
+    ``budget`` [s]: no case starts after it (the cases running finish; the rest for a resume)."""
     root = Path(tempfile.mkdtemp(prefix="recalage-fuzz-"))
     sets = build_fixtures(root / "fixtures")
     fam = families(sets)
@@ -720,6 +721,9 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, fi
         while queue or any(w.job for w in pool):
             for i, w in enumerate(pool):
                 if w.job is None and queue:
+                    if budget is not None and time.monotonic() - t0 > budget:
+                        queue.clear()  # out of time: the rest is for --resume
+                        continue
                     w.submit(queue.pop())
                 elif w.job is not None:
                     if w.conn.poll(0.01):
@@ -795,6 +799,7 @@ def main(argv=None) -> int:
                     help="run only cases FIRST.. of the --n-case job list (a shard; same cases as the whole run)")
     ap.add_argument("--count", type=int, help="with --first: number of cases of the shard")
     ap.add_argument("--merge", nargs="+", metavar="JSON", help="print the table of shards' --json files, run nothing")
+    ap.add_argument("--budget", type=float, help="seconds after which no case starts (then --resume the rest)")
     ap.add_argument("--resume", action="store_true",
                     help="with --json: the file holds a partial result (saved every 100 cases): run the rest")
     a = ap.parse_args(argv)
@@ -819,10 +824,10 @@ def main(argv=None) -> int:
 
     resume = json.loads(Path(a.json).read_text()) if a.resume and a.json and Path(a.json).exists() else None
     res = campaign(a.n, a.workers, a.timeout, a.seed, progress=lambda m: print(m, file=sys.stderr, flush=True),
-                   first=a.first, count=a.count, save=save if a.json else None, resume=resume)
-    print(table(res))
+                   first=a.first, count=a.count, save=save if a.json else None, resume=resume, budget=a.budget)
     if a.json:
         save(res)
+    print(table(res))
     return 0
 
 
