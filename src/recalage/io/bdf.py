@@ -28,6 +28,7 @@ from . import bdf_elements as el
 from .bdf_autospc import nodal_autospc
 from .bdf_errors import CardFault, pynastran_error, relocate, unsupported_cards
 from .bdf_frames import coord_basis, to_basic
+from .bdf_structural import attach_structural_damping
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +51,7 @@ NON_MECHANICAL = {
     "DRESP2", "DCONSTR", "DCONADD", "DOPTPRM", "DEQATN", "DTI", "MATT1", "MATT8",
 }
 #: PARAMs that recalage applies; other PARAMs are output or solution controls (logged).
-APPLIED_PARAMS = ("WTMASS", "COUPMASS", "K6ROT", "AUTOSPC")
+APPLIED_PARAMS = ("WTMASS", "COUPMASS", "K6ROT", "AUTOSPC", "G", "W3", "W4")  # G, W3, W4: io/bdf_structural.py
 
 
 @dataclass(frozen=True)
@@ -467,9 +468,12 @@ def _build(bdf, path, substructures, spc_id, mass, parameters, name, dampers="fa
     if conv.autospc:
         model, fixed = nodal_autospc(model)
     model = _with_dampers(model, dblocks, dampers, parameters, source)
+    none = parameters == "none" or (isinstance(parameters, (list, tuple)) and not parameters)
+    model, eta = attach_structural_damping(bdf, model, source, "fixed" if dampers == "factors" and none else dampers)
     subs = model.substructures
     sub_elems = {s: model.elements.ids[model.elements.substructure == i] for i, s in enumerate(subs)}
     conventions = dict(lumped=conv.lumped, wtmass=conv.wtmass, k6rot=conv.k6rot, autospc=conv.autospc, spc_id=sid,
-                       ignored_cards=ignored, dampers=0 if dampers == "none" else sum(x.n_elem for x in dblocks))
+                       ignored_cards=ignored, dampers=0 if dampers == "none" else sum(x.n_elem for x in dblocks),
+                       loss_factors=eta)
     return BdfResult(model, _property_substructures(bdf, label), sub_elems, node_ids, xyz, frames,
                      Path(path).resolve(), conventions, fixed)

@@ -117,6 +117,10 @@ def apply_damping(err: Callable[[str], InputError], model, table: dict):
     """
     from ..model.damping import with_loss_factors, with_rayleigh
 
+    if "loss_factor" in table and model.d_pieces:
+        raise err("damping.loss_factor: the model has structural damping already (the deck's PARAM G / GE as "
+                  "parameters eta_<substructure>, or model.d); drop damping.loss_factor (loss_factor_bounds re-bounds "
+                  "them) or set model.dampers = \"none\"")
     if "loss_factor" in table:
         eta = table["loss_factor"]
         lo, hi = _pair(err, table["loss_factor_bounds"], "damping.loss_factor_bounds", positive=True) \
@@ -136,7 +140,17 @@ def apply_damping(err: Callable[[str], InputError], model, table: dict):
         except InputError as exc:
             raise err(f"damping.loss_factor: {exc}") from None
     elif "loss_factor_bounds" in table:
-        raise err("damping.loss_factor_bounds needs damping.loss_factor")
+        names = [p.name for p in model.parameters if p.name.startswith("eta_")
+                 and any(t.matrix == "D" and model.parameter_names.index(p.name) in t.parameters for t in model.terms)]
+        if not names:
+            raise err("damping.loss_factor_bounds needs damping.loss_factor (or loss factors eta_<substructure> "
+                      "from the deck's PARAM G / GE)")
+        lo, hi = _pair(err, table["loss_factor_bounds"], "damping.loss_factor_bounds", positive=True)
+        out = [n for n in names if not lo <= model.parameters[model.parameter_names.index(n)].value <= hi]
+        if out:
+            raise err(f"damping.loss_factor_bounds [{lo:g}, {hi:g}] exclude the deck's value of {out[0]}")
+        model = dataclasses.replace(model, parameters=tuple(dataclasses.replace(p, lower=lo, upper=hi)
+                                                            if p.name in names else p for p in model.parameters))
     if "rayleigh" in table:
         r = table["rayleigh"]
         if not (isinstance(r, list) and len(r) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
