@@ -128,3 +128,18 @@ def test_a_free_free_model_is_accepted_and_the_api_names_the_matrix():
                             sp.identity(3, format="csr"))
     assert semidefinite_violation(sp.csr_matrix(np.diag([1.0, -1.0]))) == "diagonal entry -1 at DOF 2"
     assert json.dumps(semidefinite_violation(sp.csr_matrix((3, 3)))) == "null"
+
+
+def test_load_matrix_model_names_the_file_of_the_bad_piece(tmp_path):
+    from recalage.io.matrices import load_matrix_model
+
+    m, ka, kb, M = _beam()
+    bad = kb.tolil()
+    i = int(np.flatnonzero(kb.diagonal() > 0)[0])
+    bad[i, i] = -1.0
+    scipy.io.mmwrite(str(tmp_path / "ka.mtx"), ka, precision=17)
+    scipy.io.mmwrite(str(tmp_path / "kb.mtx"), bad.tocsr(), precision=17)
+    scipy.io.mmwrite(str(tmp_path / "m.mtx"), M, precision=17)
+    with pytest.raises(InputError, match=r"kb\.mtx: stiffness matrix 'K b' is not positive semi-definite: diagonal "):
+        load_matrix_model({"a": tmp_path / "ka.mtx", "b": tmp_path / "kb.mtx"}, tmp_path / "m.mtx")
+    assert load_matrix_model({"a": tmp_path / "ka.mtx", "b": tmp_path / "ka.mtx"}, tmp_path / "m.mtx").n_dof == m.n_dof

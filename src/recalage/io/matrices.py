@@ -343,8 +343,16 @@ def load_matrix_model(k: Mapping[str, object], m=None, *, dof_labels=None, k0=No
     n = next(iter(kp.values())).shape[0]
     lab = None if dof_labels is None else read_dof_labels(dof_labels, n)
     one = lambda v: None if v is None else read_matrix(v)  # noqa: E731
+    sources = {f"K {s}": v for s, v in k.items()}  # errors about a matrix name its file
+    for fam, v in (("M", m), ("C", c), ("D", d)):
+        if isinstance(v, Mapping):
+            sources.update({f"{fam} {s}": x for s, x in v.items()})
+        elif v is not None:
+            sources[fam] = v
+    sources.update({lbl: v for lbl, v in (("K0", k0), ("M0", m0), ("C0", c0), ("D0", d0)) if v is not None})
     return model_from_matrices(kp, mp, dof_labels=lab, k0=one(k0), m0=one(m0), parameters=parameters, name=name,
-                               c_pieces=many(c), d_pieces=many(d), c0=one(c0), d0=one(d0))
+                               c_pieces=many(c), d_pieces=many(d), c0=one(c0), d0=one(d0),
+                               sources={lbl: str(v[0] if isinstance(v, tuple) else v) for lbl, v in sources.items()})
 
 
 def sensors_from_dofs(model, dofs, *, one_based: bool = True, labels=None, source: str | None = None) -> Sensors:
