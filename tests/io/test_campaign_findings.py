@@ -373,3 +373,27 @@ def test_an_frf_value_that_overflows_the_forced_cre_is_an_error_naming_the_line(
                                          rf"channel '{ex.data.sensors.labels[5]}'"):
         with np.errstate(over="ignore", invalid="ignore"):
             ForcedCREProblem(ex.model, data).evaluate(element_maps=False)
+
+
+UFF = Path(__file__).resolve().parents[1] / "data" / "uff"
+
+
+@pytest.mark.parametrize("name, old, new, match", [
+    # dataset 15: the displacement system '0' of node 2 made 1e300 (campaign case uff-4:14 at cc5e0e9: the
+    # int64 cast gave "displacement coordinate system -9223372036854775808 is not defined")
+    ("TestLab_161_164_18_15_82.uff", "         2         0         2         8", "         2         0     1e300         8",
+     r"line \d+: dataset \d+ \(type 15\): displacement coordinate system '1e\+300' is not an integer"),
+    # dataset 82: a trace-line node made NaN (was cast to a garbage node number, read without a word)
+    ("TestLab_161_164_18_15_82.uff", "         2         5         6         3", "         2       NaN         6         3",
+     r"line \d+: dataset \d+ \(type 82\): trace line node 'nan' is not an integer"),
+])
+def test_a_node_number_that_is_not_an_integer_names_the_dataset_and_line(tmp_path, name, old, new, match):
+    from recalage.io.uff import read_uff
+
+    text = (UFF / name).read_text(encoding="latin-1")
+    assert old in text
+    p = tmp_path / name
+    p.write_text(text.replace(old, new, 1), encoding="latin-1")
+    with pytest.raises(InputError, match=match):
+        read_uff(p)
+    assert read_uff(UFF / name) is not None

@@ -483,6 +483,13 @@ def _nodes(datasets, systems, source) -> UffNodes | None:
             ucs.append(np.atleast_1d(np.asarray(d.get("disp_cs", np.zeros(len(n))))))
     if not ids:
         return None
+    for name, arrs in (("node number", ids), ("coordinate system", dcs), ("displacement coordinate system", ucs)):
+        flat = np.concatenate(arrs) if arrs else np.zeros(0)
+        k = _bad_integer(flat) if flat.size else None
+        if k is not None:
+            ds, t, ln = where[k] if len(where) == len(flat) else (None, None, None)
+            at = f"dataset {ds} (type {t}): " if ds else ""
+            raise InputError(f"{at}{name} {str(flat[k])[:16]!r} is not an integer", source=source, line=ln)
     try:
         ids = np.concatenate(ids).astype(np.int64)
         xyz = np.concatenate(xyz)
@@ -523,6 +530,29 @@ def _err(d: dict, message: str, source: str) -> InputError:
     return InputError(message, source=source, line=d.get("_line"))
 
 
+def _bad_integer(values) -> int | None:
+    """Index of the first value that is not an integer (NaN, 1.5, 1e300), or None: a cast to int64
+    would make a garbage or another node's number of it."""
+    a = np.atleast_1d(np.asarray(values))
+    if a.dtype.kind in "iub":
+        return None
+    try:
+        f = a.astype(float)
+    except (TypeError, ValueError):
+        return 0
+    bad = ~np.isfinite(f) | (f != np.round(f)) | (np.abs(f) > 2.0**53)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def _ints(values, what: str, d: dict, where: str, source: str) -> np.ndarray:
+    """``values`` as int64, or an InputError naming the dataset, the line and the first bad value."""
+    a = np.atleast_1d(np.asarray(values))
+    k = _bad_integer(a)
+    if k is not None:
+        raise _err(d, f"{where}: {what} {str(a.flat[k])[:16]!r} is not an integer", source)
+    return a.astype(np.int64)
+
+
 def _loc(d: dict, t: int, k: int) -> str:
     return f"dataset {d.get('_dataset', '?')} (type {t}, mode {k + 1})"
 
@@ -534,7 +564,7 @@ def _mode(d: dict, source: str, k: int) -> UffMode:
     npn = int(d.get("n_data_per_node", 3))
     if npn not in (3, 6):
         raise _err(d, f"{_loc(d, 55, k)}: {npn} values per node (3 or 6 expected)", source)
-    nodes = np.atleast_1d(np.asarray(d.get("node_nums", []))).astype(np.int64)
+    nodes = _ints(d.get("node_nums", []), "node number", d, _loc(d, 55, k), source)
     if nodes.size == 0:
         raise _err(d, f"{_loc(d, 55, k)} has no node: an empty mode", source)
     vals = np.column_stack([np.atleast_1d(np.asarray(d[f"r{i + 1}"])) for i in range(npn)])
@@ -578,7 +608,7 @@ def _mode_2414(d: dict, source: str, k: int) -> UffMode:
     if quantity is None:
         raise _err(d, f"{_loc(d, 2414, k)}: result type {spec} is not a displacement, velocity or "
                          "acceleration", source)
-    nodes = np.atleast_1d(np.asarray(d.get("node_nums", []))).astype(np.int64)
+    nodes = _ints(d.get("node_nums", []), "node number", d, _loc(d, 2414, k), source)
     vals = np.atleast_2d(np.asarray(d.get("data_at_node", [])))
     if nodes.size == 0 or vals.shape[0] != nodes.size or vals.shape[1] not in (3, 6):
         raise _err(d, f"{_loc(d, 2414, k)}: no node or malformed values", source)
@@ -633,7 +663,7 @@ def read_uff(path: str | os.PathLike, *, strict: bool = False) -> UffContent:
             elif t == 2414 and int(d.get("analysis_type", 0)) == 2 and int(d.get("dataset_location", 0)) == 1:
                 modes.append(_mode_2414(d, source, len(modes)))
             elif t == 82:
-                tn = np.atleast_1d(np.asarray(d["nodes"])).astype(np.int64)
+                tn = _ints(d["nodes"], "trace line node", d, f"dataset {d.get('_dataset')} (type 82)", source)
                 nn = int(d.get("n_nodes", tn.size))
                 lines.append(UffTraceline(int(d.get("trace_num", 0)), str(d.get("id", "")).strip(), tn[:nn]))
             elif t == 58:
