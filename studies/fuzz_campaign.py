@@ -550,8 +550,8 @@ def _api(family: str, d: Path, target: str) -> Outcome:
     except RecalageError as exc:
         msg = str(exc)
         if "\n" in msg.strip() or not names_item(msg, files):
-            return Outcome("unclear error", msg[:300])
-        return Outcome("clean error", msg[:300])
+            return Outcome("unclear error", msg[:1000])
+        return Outcome("clean error", msg[:1000])
     except RecursionError:
         return Outcome("traceback", "RecursionError")
     except Exception as exc:  # noqa: BLE001 - classified
@@ -570,7 +570,7 @@ def _cli(argv: list[str], d: Path) -> Outcome:
     except SystemExit as exc:  # argparse: usage and one error line, exit 2
         code = exc.code if isinstance(exc.code, int) else 1
         if code == 2:
-            return Outcome("clean error", err.getvalue().strip().splitlines()[-1][:300] if err.getvalue() else "")
+            return Outcome("clean error", err.getvalue().strip().splitlines()[-1][:1000] if err.getvalue() else "")
         return Outcome("traceback", f"SystemExit({exc.code})")
     except Exception as exc:  # noqa: BLE001 - escaped main(): a traceback for the user
         tb = traceback.extract_tb(exc.__traceback__)[-1]
@@ -605,8 +605,8 @@ def _cli(argv: list[str], d: Path) -> Outcome:
     if code == 2:  # one error line (progress lines and warnings may come before it), no traceback
         errs = [l for l in lines if ": error: " in l]
         if len(errs) != 1 or any(l.startswith("Traceback") for l in lines) or not names_item(errs[0], files):
-            return Outcome("unclear error", " | ".join(lines)[:300])
-        return Outcome("clean error", errs[0][:300])
+            return Outcome("unclear error", " | ".join(lines)[:1000])
+        return Outcome("clean error", errs[0][:1000])
     return Outcome("traceback", f"exit {code}: {' | '.join(lines)[-200:]}")
 
 
@@ -683,12 +683,14 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, fi
     by_family: dict = {}
     examples: dict = {k: [] for k in OUTCOMES if k != "ok"}
     seeds: list[int] = []
+    long_msgs: list = []  # clean errors over 200 characters once the paths are taken out
     seconds0 = 0.0
     if resume:
         counts.update(resume["counts"])
         by_family = {f: dict(c) for f, c in resume["by_family"].items()}
         examples = {k: [tuple(e) for e in v] for k, v in resume["examples"].items()}
         seeds = list(resume["done"])
+        long_msgs = [tuple(e) for e in resume.get("long_messages", [])]
         seconds0 = resume["seconds"]
         ran = set(seeds)
         jobs = [j for j in jobs if j[1] not in ran]
@@ -696,7 +698,8 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, fi
 
     def snapshot():
         return {"counts": counts, "examples": examples, "by_family": by_family,
-                "seconds": seconds0 + time.monotonic() - t0, "cases": shard, "done": seeds}
+                "seconds": seconds0 + time.monotonic() - t0, "cases": shard, "done": seeds,
+                "long_messages": long_msgs}
     ctx = mp.get_context("fork")
     pool = [Worker(ctx, sets, root) for _ in range(workers)]
     t0 = time.monotonic()
@@ -711,6 +714,8 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, fi
             examples[kind].append((f"{job[0]}:{job[1]}", detail))
         done += 1
         seeds.append(job[1])
+        if kind == "clean error" and message_length(detail) > 200:
+            long_msgs.append((f"{job[0]}:{job[1]}", detail))
         if save and done % 100 == 0:
             save(snapshot())
         if progress and done % 500 == 0:
@@ -754,6 +759,11 @@ def campaign(n: int, workers: int, timeout: float, seed0: int, progress=None, fi
     return snapshot()
 
 
+def message_length(msg: str) -> int:
+    """Length of an error line without its absolute paths (a case folder's name is not the message's fault)."""
+    return len(re.sub(r"/[^\s,:]*", "", msg))
+
+
 def merge(results: list[dict]) -> dict:
     """One result from the shards' results (``--json`` files of ``--first/--count`` runs)."""
     out = {"counts": dict.fromkeys(OUTCOMES, 0), "examples": {k: [] for k in OUTCOMES if k != "ok"},
@@ -768,6 +778,7 @@ def merge(results: list[dict]) -> dict:
         for k, ex in r["examples"].items():
             out["examples"][k] += [tuple(e) for e in ex][: None if k in FAILURES else 12 - len(out["examples"][k])]
         out["seconds"] += r["seconds"]
+        out.setdefault("long_messages", []).extend(tuple(e) for e in r.get("long_messages", []))
         out["cases"].append(r.get("cases", []))
     return out
 
@@ -780,6 +791,10 @@ def table(result: dict) -> str:
     lines += ["", "| family | " + " | ".join(OUTCOMES) + " |", "|---|" + "---:|" * len(OUTCOMES)]
     for f, cc in sorted(result["by_family"].items()):
         lines.append(f"| {f} | " + " | ".join(str(cc[k]) for k in OUTCOMES) + " |")
+    if "long_messages" in result:
+        lm = result["long_messages"]
+        lines += ["", f"clean errors over 200 characters (paths left out): {len(lm)}"]
+        lines += [f"  {case}: {detail[:160]}..." for case, detail in lm[:8]]
     for k, ex in result["examples"].items():
         if ex:
             lines += ["", f"examples of '{k}' (replay: --replay FAMILY:SEED):"]

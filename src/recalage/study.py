@@ -232,7 +232,10 @@ def _check_table(ctx: _Ctx, table: dict, schema: dict, where: str) -> None:
     for k, v in table.items():
         if k not in schema:
             near = difflib.get_close_matches(k, list(schema), n=1, cutoff=0.5)
-            hint = f"; did you mean '{near[0]}'?" if near else f" (valid keys: {', '.join(sorted(schema))})"
+            keys = ", ".join(sorted(schema))
+            if len(keys) > 100:  # the [settings] table has some 40: a message stays one short line
+                keys = ", ".join(sorted(schema)[:6]) + f", ... ({len(schema)} keys: docs/study-file.md)"
+            hint = f"; did you mean '{near[0]}'?" if near else f" (valid keys: {keys})"
             raise ctx.err(f"unknown key {shown((where + '.' if where else '') + k)}{hint}")
         t = schema[k]
         ts = t if isinstance(t, tuple) else (t,)

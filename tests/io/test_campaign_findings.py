@@ -397,3 +397,16 @@ def test_a_node_number_that_is_not_an_integer_names_the_dataset_and_line(tmp_pat
     with pytest.raises(InputError, match=match):
         read_uff(p)
     assert read_uff(UFF / name) is not None
+
+
+def test_an_unknown_settings_key_is_a_short_line(tmp_path):
+    # campaign case study-matrices:7 at cc5e0e9: 'unknown key settings.quantity (valid keys: ...)' listed all
+    # 40 keys of [settings] (about 600 characters); a message stays under ~200 characters past the path
+    export_example("beam", tmp_path)
+    p = tmp_path / "study.toml"
+    p.write_text(p.read_text().replace("[settings]", "[settings]\nquantity = 1", 1))
+    with pytest.raises(InputError) as exc:
+        load_study(p)
+    msg = str(exc.value)
+    assert "unknown key 'settings.quantity'" in msg and "docs/study-file.md" in msg, msg
+    assert len(msg) - len(str(p)) < 200, msg
