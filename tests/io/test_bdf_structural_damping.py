@@ -207,3 +207,38 @@ def test_a_frf_study_on_a_deck_with_ge_gets_the_loss_factors_and_a_clear_error_f
     assert {p.upper for p in st.model.parameters if p.name.startswith("eta")} == {0.2}
     with pytest.raises(InputError, match=r"loss_factor_bounds \[0, 0.05\] exclude the deck's value of eta_PBAR 2"):
         load_study(_frf_study(tmp_path, "\n[damping]\nloss_factor_bounds = [0.0, 0.05]\n"))
+
+
+def _one_material_deck(tmp_path, bulk=""):
+    """The cantilever with both PBARs on MAT1 1 (GE 0.02): a shared material."""
+    text = beam_deck(tmp_path, 0.02, 0.05, bulk).read_text().replace(
+        f8("PBAR", 2, 2, "1.-4", "1.-9", "1.-9", "2.-9"), f8("PBAR", 2, 1, "1.-4", "1.-9", "1.-9", "2.-9"))
+    p = tmp_path / "one.bdf"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("values", [{"eta_PBAR 2": 0.1}, {"eta_PBAR 2": 0.1, "K_PBAR 2": 1.2, "eta_PBAR 1": 0.01}])
+def test_updated_loss_factors_are_written_back_as_ge_and_read_again(tmp_path, values):
+    """The whole updated deck read again gives the new loss factors (GE = eta - G), a shared material copied."""
+    from recalage.io.bdf_write import write_bdf_patch, write_bdf_updated
+
+    r = read_bdf(_one_material_deck(tmp_path, f8("PARAM", "G", 0.01)))
+    assert r.conventions["loss_factors"] == pytest.approx({"PBAR 1": 0.03, "PBAR 2": 0.03})
+    out = write_bdf_updated(tmp_path / "updated.bdf", r, values)
+    again = read_bdf(out)
+    want = {"PBAR 1": values.get("eta_PBAR 1", 0.03), "PBAR 2": values["eta_PBAR 2"]}
+    assert again.conventions["loss_factors"] == pytest.approx(want, rel=1e-9)
+    _, D = damping_matrices(again.model)
+    _, D0 = damping_matrices(r.model, values)
+    assert abs(D - D0).max() <= 1e-9 * abs(D0).max()  # the updated deck's damping = the model's at the values
+    patch = write_bdf_patch(tmp_path / "patch.bdf", r, values).read_text()
+    assert "substructure PBAR 2: loss factor 0.03 -> 0.1" in patch
+
+
+def test_a_loss_factor_below_param_g_cannot_be_written(tmp_path):
+    from recalage.io.bdf_write import write_bdf_patch
+
+    r = read_bdf(beam_deck(tmp_path, 0.02, 0.05, f8("PARAM", "G", 0.01)))
+    with pytest.raises(InputError, match=r"substructure 'PBAR 1': loss factor 0.005 is below PARAM G = 0.01"):
+        write_bdf_patch(tmp_path / "p.bdf", r, {"eta_PBAR 1": 0.005})

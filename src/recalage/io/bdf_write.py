@@ -4,7 +4,8 @@ A stiffness factor ``f_K`` on a substructure multiplies the moduli of its materi
 MAT1; E1, E2, G12, G1Z, G2Z of a MAT8) or its spring rates (PELAS, CELAS2, PBUSH); a mass factor
 ``f_M`` multiplies the densities and non-structural masses (and CONM2 masses and inertias); a
 damping factor ``c_<substructure>`` the dampers' B (PDAMP, CDAMP2, PBUSH B1..B6) or CE and CR
-(PVISC). Every
+(PVISC); a loss factor ``eta_<substructure>`` read from the deck's PARAM G and GE sets
+GE = eta - G on the substructure's materials (MAT1, MAT8), PCOMP, PELAS, CELAS2 or PBUSH. Every
 parameter kind works, as long as it scales all the stiffness (or mass) pieces of a substructure by
 the same factor; a parameter acting on some pieces only (bending alone, say) has no card equivalent
 and raises InputError.
@@ -88,6 +89,84 @@ def damping_factors(result: BdfResult, values=None, rtol: float = 1e-9) -> dict[
             raise InputError(f"substructure '{s}': its dampers are scaled by {np.round(t, 6).tolist()}; no Nastran "
                              "card expresses that")
         out[s] = float(t[0])
+    return out
+
+
+def loss_factors(result: BdfResult, values=None) -> dict[str, tuple[float, float]]:
+    """(deck value, value at ``values``) of the loss factor of each substructure whose deck gave
+    structural damping (PARAM G and GE, :mod:`recalage.io.bdf_structural`): its parameter
+    ``eta_<substructure>``, or the deck's value when it has none (``dampers="fixed"``)."""
+    eta0 = dict(result.conventions.get("loss_factors") or {})
+    if not eta0:
+        return {}
+    model = result.model
+    v = model.parse(values)
+    names = model.parameter_names
+    return {s: (e, float(v[names.index(f"eta_{s}")]) if f"eta_{s}" in names else e) for s, e in eta0.items()}
+
+
+def _set_ge(card, ge: float) -> None:
+    if card.type == "PBUSH":
+        card.GEi = [ge if g is not None else None for g in (card.GEi or [])] if any(
+            g is not None for g in (card.GEi or [])) else [ge]
+    else:
+        card.ge = ge
+
+
+def _write_loss_factors(up: "_DeckUpdate", result: BdfResult, values) -> dict[str, float]:
+    """GE = eta_s - G on the cards of each substructure whose loss factor changed (a material or property
+    shared with other substructures is copied first); returns the new GE by substructure."""
+    changed = {s: e for s, (e0, e) in loss_factors(result, values).items() if e != e0}
+    if not changed:
+        return {}
+    bdf = up.bdf
+    p = bdf.params.get("G")
+    g = float(p.values[0]) if p is not None and p.values else 0.0
+    prop_elems, mat_props, conrod_mats = _uses(bdf)  # as the deck is now (after the stiffness and mass pass)
+    out = {}
+    for s, eta in changed.items():
+        ge = eta - g
+        if ge < -1e-12 * max(g, 1e-300):
+            raise InputError(f"substructure '{s}': loss factor {eta:.6g} is below PARAM G = {g:g}; no GE expresses it "
+                             "(lower PARAM G in the deck and read it again)", source=up.source)
+        ge = out[s] = max(ge, 0.0)
+        mine = [eid for eid, lab in up.sub_of.items() if lab == s and eid in bdf.elements]
+        pids = set()
+        for eid in mine:
+            e = bdf.elements[eid]
+            if e.type == "CELAS2":
+                e.ge = ge
+                up.change("E", eid, e)
+            elif e.type == "CONROD":
+                mat = bdf.materials[e.mid]
+                if conrod_mats.get(e.mid, set()) != {eid} or e.mid in mat_props:
+                    mat = up.new_material(mat)
+                    e.mid = mat.mid
+                    up.change("E", eid, e)
+                _set_ge(mat, ge)
+                up.change("M", mat.mid, mat)
+            elif isinstance(getattr(e, "pid", None), (int, np.integer)) and e.pid in bdf.properties \
+                    and e.type not in ("CDAMP1", "CDAMP2", "CVISC"):
+                pids.add(int(e.pid))
+        for pid in sorted(pids):
+            prop = up.own_property(pid, s, prop_elems.get(pid, []))
+            write = prop.pid != pid  # a clone for this substructure
+            if prop.type in ("PELAS", "PCOMP", "PBUSH"):
+                _set_ge(prop, ge)
+                write = True
+            else:
+                mapping = {}
+                for mid in _mids(prop):
+                    mat = bdf.materials[mid]
+                    if not (mat_props.get(mid, set()) <= {prop.pid} and mid not in conrod_mats):
+                        mat = up.new_material(mat)
+                        mapping[mid] = mat.mid
+                    _set_ge(mat, ge)
+                    up.change("M", mat.mid, mat)
+                _set_mids(prop, mapping)
+                write = write or bool(mapping)
+            if write:
+                up.change("P", prop.pid, prop)
     return out
 
 
@@ -293,6 +372,7 @@ def _updated_deck(result: BdfResult, values):
         for eid in mine:
             _scale_element(up, eid, elems[eid], fk, fm)
     _scale_dampers(up, result, values)
+    _write_loss_factors(up, result, values)
     return bdf, factors, up.changed
 
 
@@ -324,6 +404,9 @@ def write_bdf_patch(path: str | os.PathLike, result: BdfResult, values=None) -> 
         for s, fc in damping_factors(result, values).items():
             if fc != 1.0:
                 f.write(f"$   substructure {s}: viscous damping x {fc:.10g}\n")
+        for s, (e0, e) in loss_factors(result, values).items():
+            if e != e0:
+                f.write(f"$   substructure {s}: loss factor {e0:.10g} -> {e:.10g} (GE = loss factor - PARAM G)\n")
         for (kind, _), card in sorted(changed.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])):
             card.comment = ""
             f.write(card.write_card(size=16))
