@@ -116,6 +116,127 @@ def _compressed(F: float, g: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.
     return np.append(rc, last), Jc
 
 
+@dataclass(frozen=True)
+class _Variables:
+    """The scaled variables of a correction: x = log(k / k0) for positive parameters (with a
+    positive lower bound), x = (k - k0) / |k0| otherwise; ``idx`` are the free parameters."""
+
+    idx: np.ndarray
+    v0: np.ndarray
+    k0: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    logscale: np.ndarray
+    lin_scale: np.ndarray
+
+    @classmethod
+    def of(cls, model, names, values) -> "_Variables":
+        idx = model.parameter_index(list(names))
+        if idx.size == 0:
+            raise InputError("no parameter selected for correction")
+        v0 = model.parse(values).copy()
+        k0 = v0[idx]
+        lo, hi = (b[idx] for b in model.bounds())
+        return cls(idx, v0, k0, lo, hi, (lo > 0) & (k0 > 0), np.where(np.abs(k0) > 0, np.abs(k0), 1.0))
+
+    def k(self, x) -> np.ndarray:
+        """The free parameters at x, clipped: exp(log(lo / k0)) may land one rounding step outside."""
+        ls = self.logscale
+        return np.clip(np.where(ls, self.k0 * np.exp(np.where(ls, x, 0.0)), self.k0 + x * self.lin_scale),
+                       self.lo, self.hi)
+
+    def dk_dx(self, k) -> np.ndarray:
+        return np.where(self.logscale, k, self.lin_scale)
+
+    def values(self, x) -> np.ndarray:
+        """All parameter values with the free ones at x."""
+        v = self.v0.copy()
+        v[self.idx] = self.k(x)
+        return v
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of x (infinite where the parameter has none)."""
+        ls, k0, s = self.logscale, self.k0, self.lin_scale
+        with np.errstate(divide="ignore"):
+            blo = np.where(ls, np.log(np.where(ls, self.lo / k0, 1.0)), (self.lo - k0) / s)
+            bhi = np.where(ls, np.log(np.where(ls, self.hi / k0, 1.0)), (self.hi - k0) / s)
+        return blo, bhi
+
+
+class _Evaluations:
+    """Counts the optimiser's evaluations and reports them to the progress hook."""
+
+    def __init__(self, progress, xi_T: float):
+        self.progress = progress
+        self.n = 0
+        self.best = xi_T
+
+    def __call__(self, J: float, xi_T: float) -> None:
+        self.n += 1
+        if self.progress is not None:
+            self.best = min(self.best, xi_T)
+            self.progress(self.n, J, self.best)
+
+
+def _terms_in_x(problem, var: _Variables, x):
+    """Gauss-Newton terms at x and the gradient and Gauss-Newton matrix of J in x."""
+    k = var.k(x)
+    t = gauss_newton_terms(problem, var.values(x), var.idx)
+    d = var.dk_dx(k)
+    return t, t.gradient * d, t.gauss_newton * d[:, None] * d[None, :]
+
+
+def _by_gauss_newton(problem, var: _Variables, J0: float, counted: _Evaluations, max_iterations: int,
+                     xtol: float):
+    """Bounded trust-region Gauss-Newton on the compressed residual: (x, gx, Hx, J, success, message)."""
+    cache: dict = {}
+
+    def terms(x):
+        key = x.tobytes()
+        if key not in cache:
+            if len(cache) > 2:   # the current point and the last trial: least_squares returns one of them
+                cache.pop(next(iter(cache)))
+            t, gx, Hx = _terms_in_x(problem, var, x)
+            counted(t.J, t.xi_T)
+            # least_squares minimises 1/2 |rho|^2 with rho = r / sqrt(J0): F = J/J0, J_rho^T rho = g/(2 J0)
+            cache[key] = (t, gx, Hx) + _compressed(t.J / J0, gx / (2 * J0), Hx / (2 * J0))
+        return cache[key]
+
+    blo, bhi = var.bounds()
+    lo_b = np.where(np.isfinite(blo), blo, -np.inf)
+    hi_b = np.where(np.isfinite(bhi), bhi, np.inf)
+    x_start = np.clip(np.zeros(var.idx.size), lo_b, hi_b)
+    res = so.least_squares(lambda x: terms(x)[3], x_start, jac=lambda x: terms(x)[4], bounds=(lo_b, hi_b),
+                           method="trf", tr_solver="exact", x_scale=1.0, ftol=1e-10, xtol=xtol, gtol=1e-10,
+                           max_nfev=max_iterations)
+    t, gx, Hx = terms(res.x)[:3]
+    return res.x, gx, Hx, t.J, bool(res.status > 0), str(res.message)
+
+
+def _by_quasi_newton(problem, var: _Variables, J0: float, counted: _Evaluations, method: str,
+                     max_iterations: int, gtol: float, ftol: float):
+    """L-BFGS-B (bounded) or BFGS on J and its adjoint gradient: (x, gx, Hx, J, success, message);
+    Hx is the Gauss-Newton matrix at the end."""
+    def fun(x):
+        k = var.k(x)
+        c = problem.cost(var.values(x))
+        counted(c.J, c.xi_T)
+        return c.J / J0, c.gradient[var.idx] * var.dk_dx(k) / J0
+
+    x0 = np.zeros(var.idx.size)
+    if method == "L-BFGS-B":
+        blo, bhi = var.bounds()
+        res = so.minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=list(zip(blo, bhi)),
+                          options={"maxiter": max_iterations, "gtol": gtol, "ftol": ftol,
+                                   # a memory as long as the parameter list: half the evaluations
+                                   # of the default 10 on 20-odd SYLDA parameters, same optimum
+                                   "maxcor": int(min(max(10, var.idx.size), 50))})
+    else:
+        res = so.minimize(fun, x0, jac=True, method="BFGS", options={"maxiter": max_iterations, "gtol": gtol})
+    _, gx, Hx = _terms_in_x(problem, var, res.x)
+    return res.x, gx, Hx, float(res.fun * J0), bool(res.success), str(res.message)
+
+
 def correct(problem: CREProblem, names, values=None, *, method: str = METHOD, max_iterations: int = 200,
             gtol: float = GTOL, ftol: float = FTOL, xtol: float = 1e-6, progress=None) -> Correction:
     """Minimise J(k) over the parameters ``names`` with the analytic gradient.
@@ -150,94 +271,17 @@ def correct(problem: CREProblem, names, values=None, *, method: str = METHOD, ma
     progress = evaluation_hook(progress)
     if method not in METHODS:   # before any evaluation
         raise InputError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
-    model = problem.model
-    idx = model.parameter_index(list(names))
-    if idx.size == 0:
-        raise InputError("no parameter selected for correction")
-    v0 = model.parse(values).copy()
-    k0 = v0[idx]
-    lo, hi = (b[idx] for b in model.bounds())
-    logscale = (lo > 0) & (k0 > 0)
-    lin_scale = np.where(np.abs(k0) > 0, np.abs(k0), 1.0)
-
-    def to_k(x):  # clipped: exp(log(lo / k0)) may land one rounding step outside the bounds
-        return np.clip(np.where(logscale, k0 * np.exp(np.where(logscale, x, 0.0)), k0 + x * lin_scale), lo, hi)
-
-    def dk_dx(x, k):
-        return np.where(logscale, k, lin_scale)
-
-    c0 = problem.cost(v0)
+    var = _Variables.of(problem.model, names, values)
+    c0 = problem.cost(var.v0)
     J0 = c0.J if c0.J > 0 else 1.0
-    count = [0]
-    best = [c0.xi_T]
-
-    def fun(x):
-        k = to_k(x)
-        v = v0.copy()
-        v[idx] = k
-        c = problem.cost(v)
-        count[0] += 1
-        if progress is not None:
-            best[0] = min(best[0], c.xi_T)
-            progress(count[0], c.J, best[0])
-        return c.J / J0, c.gradient[idx] * dk_dx(x, k) / J0
-
-    with np.errstate(divide="ignore"):
-        blo = np.where(logscale, np.log(np.where(logscale, lo / k0, 1.0)), (lo - k0) / lin_scale)
-        bhi = np.where(logscale, np.log(np.where(logscale, hi / k0, 1.0)), (hi - k0) / lin_scale)
-    x0 = np.zeros(idx.size)
-
-    def gn(x):
-        k = to_k(x)
-        v = v0.copy()
-        v[idx] = k
-        t = gauss_newton_terms(problem, v, idx)
-        d = dk_dx(x, k)
-        return t, t.gradient * d, t.gauss_newton * d[:, None] * d[None, :]
-
+    counted = _Evaluations(progress, c0.xi_T)
     if method == "gauss-newton":
-        cache: dict = {}
-
-        def terms(x):
-            key = x.tobytes()
-            if key not in cache:
-                if len(cache) > 2:   # the current point and the last trial: least_squares returns one of them
-                    cache.pop(next(iter(cache)))
-                t, gx, Hx = gn(x)
-                count[0] += 1
-                if progress is not None:
-                    best[0] = min(best[0], t.xi_T)
-                    progress(count[0], t.J, best[0])
-                # least_squares minimises 1/2 |rho|^2 with rho = r / sqrt(J0): F = J/J0, J_rho^T rho = g/(2 J0)
-                cache[key] = (t, gx, Hx) + _compressed(t.J / J0, gx / (2 * J0), Hx / (2 * J0))
-            return cache[key]
-
-        lo_b = np.where(np.isfinite(blo), blo, -np.inf)
-        hi_b = np.where(np.isfinite(bhi), bhi, np.inf)
-        x_start = np.clip(x0, lo_b, hi_b)
-        res = so.least_squares(lambda x: terms(x)[3], x_start, jac=lambda x: terms(x)[4], bounds=(lo_b, hi_b),
-                               method="trf", tr_solver="exact", x_scale=1.0, ftol=1e-10, xtol=xtol, gtol=1e-10,
-                               max_nfev=max_iterations)
-        xf = res.x
-        t, gx, Hx = terms(xf)[:3]
-        n_eval = count[0]
-        J_final, success, message = t.J, bool(res.status > 0), str(res.message)
+        xf, gx, Hx, J_final, success, message = _by_gauss_newton(problem, var, J0, counted, max_iterations, xtol)
     else:
-        if method == "L-BFGS-B":
-            res = so.minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=list(zip(blo, bhi)),
-                              options={"maxiter": max_iterations, "gtol": gtol, "ftol": ftol,
-                                       # a memory as long as the parameter list: half the evaluations
-                                       # of the default 10 on 20-odd SYLDA parameters, same optimum
-                                       "maxcor": int(min(max(10, idx.size), 50))})
-        else:
-            res = so.minimize(fun, x0, jac=True, method="BFGS", options={"maxiter": max_iterations, "gtol": gtol})
-        xf = res.x
-        n_eval = count[0]
-        t, gx, Hx = gn(xf)
-        J_final, success, message = float(res.fun * J0), bool(res.success), str(res.message)
-    k = to_k(xf)
-    v = v0.copy()
-    v[idx] = k
-    log.info("correction of %s (%s): J %.4g -> %.4g in %d evaluations", list(names), method, c0.J, J_final, n_eval)
-    return Correction(tuple(model.parameters[i].name for i in idx), k0, k, v, float(c0.J), float(J_final),
-                      n_eval, success, message, method, Hx, gx)
+        xf, gx, Hx, J_final, success, message = _by_quasi_newton(problem, var, J0, counted, method,
+                                                                 max_iterations, gtol, ftol)
+    log.info("correction of %s (%s): J %.4g -> %.4g in %d evaluations", list(names), method, c0.J, J_final,
+             counted.n)
+    k = var.k(xf)
+    return Correction(tuple(problem.model.parameters[i].name for i in var.idx), var.k0, k, var.values(xf),
+                      float(c0.J), float(J_final), counted.n, success, message, method, Hx, gx)
