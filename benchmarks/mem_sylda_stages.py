@@ -253,7 +253,7 @@ def main() -> None:
     T = red.dofmap.T
     rm = {"basis V": red.basis.nbytes, "reduced dofmap T (own storage)": sum(
         x.nbytes for x in (T.data, T.indices, T.indptr)) if sp.issparse(T) else 0,
-          "ReducedCREProblem piece stacks": sum(a.stack.nbytes for a in p.model.matrices.values())}
+          "ReducedCREProblem piece stacks": sum(a.packed.nbytes for a in p.model.matrices.values())}
     for k, v in rm.items():
         print(f"  {k:28s} {v / GIB:8.3f}")
     print(f"\n=== stages, {model.n_dof} DOF ===")

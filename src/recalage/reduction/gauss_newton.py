@@ -44,8 +44,11 @@ def _derivative_products(op, d: np.ndarray, X: np.ndarray) -> np.ndarray:
     out = np.zeros(X.shape + (d.shape[1],), dtype=np.result_type(X, float))
     cols = np.flatnonzero(np.any(d != 0, axis=0))
     if cols.size:
-        rows = np.flatnonzero(np.any(d[:, cols] != 0, axis=1))
-        for p, x in zip(cols, d[np.ix_(rows, cols)].T @ op.stack[rows]):   # one pass over the used pieces
+        used = np.flatnonzero(np.any(d[op.rows][:, cols] != 0, axis=1))   # stored pieces acting on them
+        if used.size == 0:
+            return out
+        stack = op.packed if used.size == op.rows.size else op.packed[used]
+        for p, x in zip(cols, d[op.rows[used]][:, cols].T @ stack):   # one pass over the used pieces
             out[:, :, p] = op.packing.unpack(x) @ X
     return out
 
@@ -54,9 +57,10 @@ def _forms_on(op, X: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Re(x_j^H A_q x_j) for the pieces q some free parameter acts on (a non-zero row of ``d``),
     zero for the others (the Gauss-Newton matrix weighs them by dtheta_q/dk_p), shape (n_pieces, k)."""
     out = np.zeros((len(op.pieces), X.shape[1]))
-    rows = np.flatnonzero(np.any(d != 0, axis=1))
-    if rows.size:
-        out[rows] = op.stack[rows] @ op.packing.dual(outer_stack(X, X))
+    used = np.flatnonzero(np.any(d[op.rows] != 0, axis=1))   # stored (non-zero) pieces with a dtheta
+    if used.size:
+        stack = op.packed if used.size == op.rows.size else op.packed[used]
+        out[op.rows[used]] = stack @ op.packing.dual(outer_stack(X, X))
     return out
 
 

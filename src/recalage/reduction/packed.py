@@ -79,30 +79,59 @@ class PackedAffineMatrix(AffineMatrix):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.packing = Packing.of(self.n)
-        self._stack: np.ndarray | None = None
+        self._rows: np.ndarray | None = None
+        self._packed: np.ndarray | None = None
+
+    def _pack(self) -> None:
+        pk = self.packing
+        rows = [q for q, p in enumerate(self.pieces) if not (sp.issparse(p.matrix) and p.matrix.nnz == 0)]
+        out = np.empty((len(rows), pk.size))
+        for t, q in enumerate(rows):
+            a = self.pieces[q].matrix
+            if sp.isspmatrix_csr(a) and a.nnz == self.n * self.n and a.has_sorted_indices:
+                np.take(a.data, pk.flat, out=out[t])   # every entry stored: data is row-major
+            else:
+                out[t] = pk.pack(a.toarray())
+        self._rows, self._packed = np.asarray(rows, dtype=np.intp), out
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Indices of the pieces that are not zero (those :attr:`packed` holds), shape (n_stored,).
+
+        An :class:`~recalage.reduction.AdaptiveBasis` projects the pieces sharing a coefficient as
+        one sum on the group's first piece and leaves the others zero (152 pieces, about 40 stored,
+        on SYLDA): the passes over the stack then skip the zero ones."""
+        if self._rows is None:
+            self._pack()
+        return self._rows
+
+    @property
+    def packed(self) -> np.ndarray:
+        """Packed upper triangles of the non-zero pieces (:attr:`rows`), shape (n_stored, r(r+1)/2).
+
+        Built on first use and shared by every problem on the same reduced model (it lives in the
+        model's affine cache, like the pattern sums of a full model)."""
+        if self._packed is None:
+            self._pack()
+        return self._packed
 
     @property
     def stack(self) -> np.ndarray:
-        """Packed upper triangles of the pieces, shape (n_pieces, r(r+1)/2)."""
-        if self._stack is None:
-            pk = self.packing
-            out = np.empty((len(self.pieces), pk.size))
-            for q, p in enumerate(self.pieces):
-                a = p.matrix
-                if sp.isspmatrix_csr(a) and a.nnz == self.n * self.n and a.has_sorted_indices:
-                    np.take(a.data, pk.flat, out=out[q])   # every entry stored: data is row-major
-                else:
-                    out[q] = pk.pack(a.toarray())
-            self._stack = out
-        return self._stack
+        """Packed upper triangles of every piece (zero rows included), shape (n_pieces, r(r+1)/2)."""
+        out = np.zeros((len(self.pieces), self.packing.size))
+        out[self.rows] = self.packed
+        return out
 
     def dense(self, theta: np.ndarray) -> np.ndarray:
         """sum_q theta_q A_q as a dense symmetric (r, r) array."""
-        return self.packing.unpack(theta @ self.stack)
+        return self.packing.unpack(np.asarray(theta)[self.rows] @ self.packed)
 
     def contract(self, c: np.ndarray) -> np.ndarray:
         """<A_q, c>_F for every piece: c (r, r) -> (n_pieces,), c (r, r, k) -> (n_pieces, k)."""
-        return self.stack @ self.packing.dual(c)
+        w = self.packing.dual(c)
+        out = np.zeros((len(self.pieces),) + w.shape[1:])
+        out[self.rows] = self.packed @ w
+        return out
 
     def forms(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """Re(l_i^H A_q r_i) for every piece q and column i, shape (n_pieces, k)."""
