@@ -256,9 +256,19 @@ class AdaptiveBasis:
 
     def _assemble(self, V: np.ndarray, blocks: dict) -> ReducedModel:
         """The reduced model with the projected sums on the group leaders, zero on the others."""
-        zero = sp.csr_matrix((V.shape[1], V.shape[1]))
+        r = V.shape[1]
+        zero = sp.csr_matrix((r, r))
+        # every entry stored (row-major, sorted indices: PackedAffineMatrix packs them with one take):
+        # no scan of the dense blocks for non-zeros
+        cols, ptr = np.tile(np.arange(r, dtype=np.int32), r), np.arange(0, r * r + 1, r, dtype=np.int32)
 
-        projected = {name: [sp.csr_matrix(blocks[name][q]) if q in blocks[name] else zero for q in range(len(pieces))]
+        def full(a: np.ndarray) -> sp.csr_matrix:
+            m = sp.csr_matrix((np.ascontiguousarray(a, dtype=float).reshape(-1), cols.copy(), ptr.copy()),
+                              shape=(r, r))
+            m.has_sorted_indices = True
+            return m
+
+        projected = {name: [full(blocks[name][q]) if q in blocks[name] else zero for q in range(len(pieces))]
                      for name, pieces in self.model.piece_families.items()}
         return reduced_model(self.model, V, projected, families=self.families)
 
@@ -284,7 +294,9 @@ class AdaptiveBasis:
             for g, a, idx in self._sums(matrix):
                 q = int(g[0])
                 out = np.zeros((r, r))
-                out[:r0, :r0] = old[q].matrix.toarray()
+                a0 = old[q].matrix
+                full_pattern = a0.nnz == r0 * r0 and a0.has_sorted_indices
+                out[:r0, :r0] = a0.data.reshape(r0, r0) if full_pattern else a0.toarray()
                 Vn = V[idx, r0:]
                 AVn = a @ Vn
                 cross = V[idx, :r0].T @ AVn
