@@ -112,6 +112,10 @@ def one_size(dof: int, full_order: bool, settings: dict | None = None, basis_opt
     out["estimate_end"] = basis.estimate(res.problem, res.values).J_relative
     out["t_estimate"] = time.perf_counter() - t
     out["n_rebuilds"] = basis.rebuilds
+    out["n_restores"] = getattr(basis, "restores", 0)
+    out["estimates"] = [[what, float(e.J_relative)] for what, e in basis.estimates]
+    out["n_evaluations_per_correction"] = [it.correction.n_evaluations for it in res.iterations[1:]
+                                           if it.correction is not None]
     out.update(n_basis=red.n_basis, n_cost_evaluations=n_eval, bases=bases, xi_T_initial=res.iterations[0].xi_T,
                xi_T_final=res.final.xi_T, n_iterations=len(res.iterations) - 1,
                corrected={k: float(v) for k, v in res.parameters.items()},
@@ -184,7 +188,8 @@ def main() -> None:
         print(f"\n=== SYLDA-like model, {r['n_dof']} DOF, {r['n_elements']} elements ===")
         print(f"(a) 20-mode eigensolve                 {r['t_eig20']:9.2f} s")
         print(f"(b) whole reduced update               {r['t_update']:9.2f} s  = {r['t_update'] / r['t_eig20']:.1f} x (a); "
-              f"basis {r['n_basis']} (per correction {r['bases']}, {r['n_rebuilds']} rebuilds), {r['n_cost_evaluations']} cost+gradient evaluations, "
+              f"basis {r['n_basis']} (per correction {r['bases']}, {r['n_rebuilds']} rebuilds, {r.get('n_restores', 0)} restores), "
+              f"{r['n_cost_evaluations']} cost+gradient evaluations {r.get('n_evaluations_per_correction', '')}, "
               f"{r['n_iterations']} iterations, xi_T {r['xi_T_initial']:.3f} -> {r['xi_T_final']:.3f} %")
         if "t_full_cost" in r:
             print(f"(c) full order, FD gradients (ESTIMATE: one full cost {r['t_full_cost']:.2f} s x "
@@ -196,6 +201,9 @@ def main() -> None:
                   f"{r['J_err_end']:.1e}, a-posteriori estimate {r['estimate_end']:.1e} ({r['t_estimate']:.2f} s)")
         else:
             print("(c), (d) skipped at this size (--full-order-max)")
+        if r.get("estimates"):
+            print("    a-posteriori estimates that decided rebuilds (J relative): " + ", ".join(
+                f"{w} {e:.1e}" for w, e in r["estimates"]))
         print(f"(e) build {r['t_build']:.1f} s, process wall time {r['t_wall']:.1f} s, peak memory {r['peak_rss_gib']:.2f} GiB")
         print("    per stage, peak resident memory [GiB] / CPU time [s]: " + ", ".join(
             f"{st} {r[f'peak_{st}_gib']:.2f} / {r[f'cpu_{st}']:.0f}" for st in ("build", "eig20", "update", "full")

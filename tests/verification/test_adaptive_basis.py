@@ -124,3 +124,30 @@ def test_pruning_puts_back_a_correction_the_data_do_not_support():
     # the test itself: a large, well-determined change is worth far more than the threshold
     sup = correction_support(res.problem, ["E_7"], res.values, ex.model.values)
     assert sup.supported.all() and sup.delta_J[0] > 10 * sup.threshold * sup.J
+
+
+def test_going_back_to_the_values_of_the_replaced_basis_restores_it_instead_of_a_rebuild():
+    # the updating's widening: a correction rejected after its rebuild, the next one starts again
+    # from the same values; the basis built there (with its parameter responses) comes back
+    model = beam_model()
+    data = exact_data(_model_with_errors({7: 0.8}), beam_sensors(), 4)
+    b = AdaptiveBasis(model, beam_sensors(), n_modes=4, n_parameter_modes=3)
+    v0 = model.values.copy()
+    p0 = b.for_correction(b.problem(data), ("E_7",), v0)
+    red0, J0 = b.reduced, p0.cost(v0).J
+    v1 = v0.copy()
+    v1[model.parameter_index(["E_7"])] *= 0.8
+    p1 = b.for_evaluation(p0, v1)
+    assert b.rebuilds == 1 and b.restores == 0 and b.reduced is not red0
+    p2 = b.for_correction(p1, ("E_7", "E_3"), v0)
+    assert b.restores == 1 and b.rebuilds == 1
+    assert b.added == ["E_7", "E_3"]                     # E_7's responses kept, E_3's added
+    assert b.reduced.n_basis > red0.n_basis
+    np.testing.assert_array_equal(b.reduced.basis[:, :red0.n_basis], red0.basis)
+    assert p2.cost(v0).J == pytest.approx(J0, rel=1e-9)   # the old basis plus new directions: J barely moves
+    # the factorisation is the one at v0 again: the basis is (K + s M)-orthonormal there
+    V = b.reduced.basis
+    assert np.allclose(V.T @ (b._A @ V), np.eye(V.shape[1]), atol=1e-9)
+    # and at other values a rebuild is made as before
+    b.for_evaluation(p2, v1 * 1.1)
+    assert b.rebuilds == 2 and b.restores == 1

@@ -127,6 +127,10 @@ class AdaptiveBasis:
     history : list of int
         Basis size after every build or extension.
     rebuilds : int
+    restores : int
+        Times the basis went back to the one the last rebuild had replaced, instead of a rebuild,
+        because the parameters went back to its values (a rejected correction of the updating's
+        widening: the next one starts from the same values).
     estimates : list of (str, ErrorEstimate)
         The a-posteriori estimates made to decide rebuilds (what for, the estimate).
     compression : list of dict
@@ -163,6 +167,8 @@ class AdaptiveBasis:
         self.executor = executor
         self.added: list[str] = []
         self.rebuilds = 0
+        self.restores = 0
+        self._saved: dict | None = None   # the basis the last rebuild replaced (see _restore)
         self.history: list[int] = []
         self._build(model.with_values(values) if values is not None else model)
 
@@ -329,6 +335,7 @@ class AdaptiveBasis:
         With ``rebuild_modes="ritz"`` the modes are not recomputed by an eigensolver but taken as
         the current basis's Ritz vectors at ``values`` after one inverse iteration."""
         self.rebuilds += 1
+        self._saved = self._state()
         carried = None
         if self.carry_parameters and self.added:
             carried = self.reduced.basis[:, self._n_core:]
@@ -337,6 +344,27 @@ class AdaptiveBasis:
         self._build(self.model.with_values(values), ritz=self.reduced if self.rebuild_modes == "ritz" else None,
                     carried=carried)
         log.info("basis rebuilt at the current parameters: %d vectors", self.reduced.n_basis)
+
+    def _state(self) -> dict:
+        """What defines the current basis (without its factorisation)."""
+        return {"model": self.model, "reduced": self.reduced, "_phi": self._phi, "_n_core": self._n_core,
+                "families": dict(self.families), "added": list(self.added)}
+
+    def _restore(self, values: np.ndarray) -> bool:
+        """Go back to the basis the last rebuild replaced when it was built at ``values`` (exactly):
+        its vectors, projections and parameter responses are kept, only K + s M is factorised
+        again. Returns False (nothing changed) otherwise."""
+        saved = self._saved
+        if saved is None or not np.array_equal(saved["model"].values, values):
+            return False
+        self._saved = self._state()
+        self.__dict__.update(saved)
+        self._fac = None  # the other basis's factor is released first
+        self._fac, self._A = shifted_stiffness(self.model.stiffness(), self.model.mass(), self.solver)
+        self.restores += 1
+        self.history.append(self.reduced.n_basis)
+        log.info("basis restored to the one built at these parameters: %d vectors", self.reduced.n_basis)
+        return True
 
     # ------------------------------------------------------------------ problems
     def problem(self, data: ModalData, settings: CRESettings | None = None, *,
@@ -351,7 +379,7 @@ class AdaptiveBasis:
         Called by :func:`recalage.updating.update` before each correction (``adapter=``).
         """
         v = np.asarray(values, float)
-        if self._needs_rebuild(problem, v, "correction"):
+        if self._moved(v) and not self._restore(v) and self._needs_rebuild(problem, v, "correction"):
             self.rebuild(v)
         grew = self.add_parameters(names)
         self._say(f"basis for the correction: {self.reduced.n_basis} vectors")
@@ -361,6 +389,10 @@ class AdaptiveBasis:
         """The problem on a basis valid at the corrected ``values``: rebuilt there when some
         parameter has moved by more than ``rebuild_tol`` (relative) from the basis's values."""
         v = np.asarray(values, float)
+        if not self._moved(v):
+            return problem
+        if self._restore(v):
+            return problem.with_model(self.reduced)
         if not self._needs_rebuild(problem, v, "evaluation"):
             return problem
         self.rebuild(v)
