@@ -174,3 +174,23 @@ def test_semi_definite_reduced_mass_keeps_the_modal_path(beam):
     assert abs(ev[0]) < 1e-14 * ev[-1]
     p = ReducedCREProblem(red, data)
     _assert_same_cost(p, v)
+
+
+def test_packed_form_weights_without_the_outer_stack_are_the_same_numbers():
+    # PackedAffineMatrix.forms and the reduced Gauss-Newton forms build the packed weights of
+    # Re(l_j^H A r_j) directly: the same floating-point operations as dual(outer_stack(l, r))
+    from recalage.reduction.packed import Packing, outer_dual, outer_stack
+
+    rng = np.random.default_rng(3)
+    for r, k in ((1, 1), (9, 4), (40, 7)):
+        pk = Packing.of(r)
+        L = rng.standard_normal((r, k)) + 1j * rng.standard_normal((r, k))
+        R = rng.standard_normal((r, k)) + 1j * rng.standard_normal((r, k))
+        for a, b in ((L, R), (L, L), (L.real, R.real), (L.real, L.real), (L, R.real)):
+            np.testing.assert_array_equal(outer_dual(pk, a, b), pk.dual(outer_stack(a, b)))
+        # and they are the weights of the forms: w . pack(A) = Re(l_j^H A r_j) for a symmetric A
+        A = rng.standard_normal((r, r))
+        A = A + A.T
+        w = outer_dual(pk, L, R)
+        np.testing.assert_allclose(pk.pack(A) @ w, np.real(np.einsum("ij,ik,kj->j", L.conj(), A, R)),
+                                   rtol=1e-12, atol=1e-12 * np.abs(A).max() * r)

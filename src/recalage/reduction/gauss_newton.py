@@ -12,7 +12,7 @@ import numpy as np
 
 from ..cre.gauss_newton import GaussNewtonTerms, combine, mode_terms
 from ..fe.linalg import single_thread_blas
-from .packed import outer_stack
+from .packed import outer_dual
 
 
 def reduced_gauss_newton(problem, values, free) -> GaussNewtonTerms:
@@ -60,7 +60,7 @@ def _forms_on(op, X: np.ndarray, d: np.ndarray) -> np.ndarray:
     used = np.flatnonzero(np.any(d[op.rows] != 0, axis=1))   # stored (non-zero) pieces with a dtheta
     if used.size:
         stack = op.packed if used.size == op.rows.size else op.packed[used]
-        out[op.rows[used]] = stack @ op.packing.dual(outer_stack(X, X))
+        out[op.rows[used]] = stack @ outer_dual(op.packing, X, X)
     return out
 
 

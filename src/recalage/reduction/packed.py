@@ -24,11 +24,14 @@ class Packing:
     flat: np.ndarray     # (r(r+1)/2,) flat indices i r + j, i <= j
     flat_t: np.ndarray   # (r(r+1)/2,) the transposed positions j r + i
     diag: np.ndarray     # (r,) positions of the diagonal entries in the packed vector
+    rows: np.ndarray     # (r(r+1)/2,) i of each packed entry
+    cols: np.ndarray     # (r(r+1)/2,) j of each packed entry
 
     @classmethod
     def of(cls, r: int) -> "Packing":
         i, j = np.triu_indices(r)
-        return cls(r, (i * r + j).astype(np.intp), (j * r + i).astype(np.intp), np.nonzero(i == j)[0])
+        return cls(r, (i * r + j).astype(np.intp), (j * r + i).astype(np.intp), np.nonzero(i == j)[0],
+                   i.astype(np.intp), j.astype(np.intp))
 
     @property
     def size(self) -> int:
@@ -51,6 +54,27 @@ class Packing:
         w = cs.reshape((self.r * self.r,) + c.shape[2:])[self.flat]
         w[self.diag] *= 0.5
         return w
+
+
+def outer_dual(pk: Packing, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """``pk.dual(outer_stack(left, right))`` without the (r, r, k) intermediates: the packed weights
+    of the forms Re(l_j^H A r_j), shape (r(r+1)/2, k) (the same floating-point operations, so the
+    same numbers)."""
+    def prod(a, b, ia, ib):
+        out = a.real[ia] * b.real[ib]
+        if np.iscomplexobj(a) and np.iscomplexobj(b):
+            out += a.imag[ia] * b.imag[ib]
+        return out
+
+    if left is right:   # c + c^T = 2 c on the upper triangle, c on the diagonal (exact)
+        w = prod(left, left, pk.rows, pk.cols)
+        d = w[pk.diag].copy()
+        w *= 2.0
+        w[pk.diag] = d
+        return w
+    w = prod(left, right, pk.rows, pk.cols) + prod(left, right, pk.cols, pk.rows)
+    w[pk.diag] *= 0.5
+    return w
 
 
 def re_products(left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -135,7 +159,10 @@ class PackedAffineMatrix(AffineMatrix):
 
     def forms(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """Re(l_i^H A_q r_i) for every piece q and column i, shape (n_pieces, k)."""
-        return self.contract(outer_stack(left, right))
+        w = outer_dual(self.packing, left, right)
+        out = np.zeros((len(self.pieces), w.shape[1]))
+        out[self.rows] = self.packed @ w
+        return out
 
     def forms_sum(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """sum_i Re(l_i^H A_q r_i) for every piece q, shape (n_pieces,): one product over all columns."""

@@ -81,6 +81,8 @@ class Correction:
 METHODS = ("gauss-newton", "L-BFGS-B", "BFGS")
 #: the defaults of a correction, here and in UpdateSettings (method, ftol, gtol)
 METHOD, FTOL, GTOL = "gauss-newton", 1e-9, 1e-5
+#: the bounded trust-region method of scipy.optimize.least_squares the Gauss-Newton correction uses
+TRUST_REGION = "trf"
 
 
 def gauss_newton_terms(problem: CREProblem, values, free):
@@ -207,7 +209,7 @@ def _by_gauss_newton(problem, var: _Variables, J0: float, counted: _Evaluations,
     hi_b = np.where(np.isfinite(bhi), bhi, np.inf)
     x_start = np.clip(np.zeros(var.idx.size), lo_b, hi_b)
     res = so.least_squares(lambda x: terms(x)[3], x_start, jac=lambda x: terms(x)[4], bounds=(lo_b, hi_b),
-                           method="trf", tr_solver="exact", x_scale=1.0, ftol=1e-10, xtol=xtol, gtol=1e-10,
+                           method=TRUST_REGION, tr_solver="exact", x_scale=1.0, ftol=1e-10, xtol=xtol, gtol=1e-10,
                            max_nfev=max_iterations)
     t, gx, Hx = terms(res.x)[:3]
     return res.x, gx, Hx, t.J, bool(res.status > 0), str(res.message)
