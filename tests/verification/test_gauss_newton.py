@@ -132,6 +132,36 @@ def test_gauss_newton_is_bounded():
     assert c.J_final < c.J_initial
 
 
+def test_gauss_newton_converges_when_the_data_push_a_parameter_hard_against_its_bound():
+    # E_7 is 5x too stiff but may only go down by 20 %: the optimum has it on the bound and the
+    # others compensating (a rejected widening rung of the SYLDA loop is such a correction). The
+    # reflective interior method ("trf") crept towards the bound and stopped at 200 evaluations
+    # without converging (E_9 at 9.54 of its bound 10); the active-set dogleg stops in about 40
+    import dataclasses
+
+    from recalage.examples.beam import E_REF, beam_model
+    from tests.helpers import beam_sensors, exact_data
+
+    E = np.full(9, E_REF)
+    E[6] *= 0.2
+    E[2] *= 0.9
+    data = exact_data(beam_model(E=E), beam_sensors(), 5)
+    model = beam_model()
+    pars = tuple(dataclasses.replace(p, lower=0.8 * p.value) if p.name == "E_7" else p for p in model.parameters)
+    model = dataclasses.replace(model, parameters=pars)
+    red = reduce(model, data.sensors, n_modes=10, enrich=("sensors", "parameters"))
+    problem = ReducedCREProblem(red, data, norms=full_norms(model, data))
+    names = [f"E_{g}" for g in range(1, 10)]
+    c = correct(problem, names, method="gauss-newton")
+    assert c.success and c.n_evaluations <= 80
+    f = dict(zip(c.names, c.factors))
+    assert f["E_7"] == pytest.approx(0.8, rel=1e-9)        # on its bound
+    assert f["E_9"] == pytest.approx(10.0, rel=1e-9)       # and E_9 on its upper one
+    # the optimum: no lower J nearby (L-BFGS-B, run long from there, finds nothing better)
+    ref = correct(problem, names, c.values, method="L-BFGS-B", ftol=1e-15, gtol=1e-12, max_iterations=500)
+    assert ref.J_final >= c.J_final * (1 - 1e-6)
+
+
 def test_significance_step_with_gauss_newton_curvature_agrees_with_finite_differences(beam):
     model, data, pf, pr = beam
     names = ["E_3", "rho_3", "E_5", "E_7"]

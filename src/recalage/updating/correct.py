@@ -5,7 +5,7 @@ Two methods, in the same scaled variables (x = log(k / k_start) for positive par
 - ``"gauss-newton"``: a bounded trust-region Gauss-Newton (Levenberg-Marquardt-like) method on
   the residual form of J (a sum of squares of weighted field residuals,
   :mod:`recalage.cre.gauss_newton`), with the exact Jacobian from the field sensitivities.
-  ``scipy.optimize.least_squares(method="trf")`` runs on the QR-compressed residual: at each x,
+  ``scipy.optimize.least_squares(method="dogbox")`` runs on the QR-compressed residual: at each x,
   J_r = Q R and r are replaced by R (n x n, from the eigen-decomposition of J_r^T J_r) and
   (Q^T r, |r - Q Q^T r|), which leave r^T r, J_r^T r and J_r^T J_r (everything the trust-region
   model uses) unchanged, so the residual vector (pieces x fields x modes long) is never stored;
@@ -81,8 +81,12 @@ class Correction:
 METHODS = ("gauss-newton", "L-BFGS-B", "BFGS")
 #: the defaults of a correction, here and in UpdateSettings (method, ftol, gtol)
 METHOD, FTOL, GTOL = "gauss-newton", 1e-9, 1e-5
-#: the bounded trust-region method of scipy.optimize.least_squares the Gauss-Newton correction uses
-TRUST_REGION = "trf"
+#: the bounded trust-region method of scipy.optimize.least_squares the Gauss-Newton correction
+#: uses: "dogbox" (active-set dogleg: a parameter the data push against its bound lands on it and
+#: is held there). "trf" (reflective interior) crept towards such a bound: 200 evaluations without
+#: converging on the beam with E_7 held 4x above its optimum (dogbox: 39); for interior optima
+#: both take the same evaluations (whole SYLDA 3k update: 151 vs 153, parameters within 3e-8)
+TRUST_REGION = "dogbox"
 
 
 def gauss_newton_terms(problem: CREProblem, values, free):
