@@ -141,6 +141,7 @@ def test_going_back_to_the_values_of_the_replaced_basis_restores_it_instead_of_a
     assert b.rebuilds == 1 and b.restores == 0 and b.reduced is not red0
     p2 = b.for_correction(p1, ("E_7", "E_3"), v0)
     assert b.restores == 1 and b.rebuilds == 1
+    assert b._saved is None                              # the replaced basis is not held any longer
     assert b.added == ["E_7", "E_3"]                     # E_7's responses kept, E_3's added
     assert b.reduced.n_basis > red0.n_basis
     np.testing.assert_array_equal(b.reduced.basis[:, :red0.n_basis], red0.basis)

@@ -168,7 +168,7 @@ class AdaptiveBasis:
         self.added: list[str] = []
         self.rebuilds = 0
         self.restores = 0
-        self._saved: dict | None = None   # the basis the last rebuild replaced (see _restore)
+        self._saved: dict | None = None   # the basis the last for_evaluation rebuild replaced (_restore)
         self.history: list[int] = []
         self._build(model.with_values(values) if values is not None else model)
 
@@ -335,7 +335,6 @@ class AdaptiveBasis:
         With ``rebuild_modes="ritz"`` the modes are not recomputed by an eigensolver but taken as
         the current basis's Ritz vectors at ``values`` after one inverse iteration."""
         self.rebuilds += 1
-        self._saved = self._state()
         carried = None
         if self.carry_parameters and self.added:
             carried = self.reduced.basis[:, self._n_core:]
@@ -351,13 +350,13 @@ class AdaptiveBasis:
                 "families": dict(self.families), "added": list(self.added)}
 
     def _restore(self, values: np.ndarray) -> bool:
-        """Go back to the basis the last rebuild replaced when it was built at ``values`` (exactly):
-        its vectors, projections and parameter responses are kept, only K + s M is factorised
-        again. Returns False (nothing changed) otherwise."""
-        saved = self._saved
-        if saved is None or not np.array_equal(saved["model"].values, values):
+        """Go back to the basis the last rebuild after a correction replaced when it was built at
+        ``values`` (exactly) and the current one is not: its vectors, projections and parameter
+        responses are kept, only K + s M is factorised again. Returns False (nothing changed)
+        otherwise; either way the replaced basis is released."""
+        saved, self._saved = self._saved, None   # kept only until the next correction starts
+        if saved is None or not np.array_equal(saved["model"].values, values) or not self._moved(values):
             return False
-        self._saved = self._state()
         self.__dict__.update(saved)
         self._fac = None  # the other basis's factor is released first
         self._fac, self._A = shifted_stiffness(self.model.stiffness(), self.model.mass(), self.solver)
@@ -379,7 +378,7 @@ class AdaptiveBasis:
         Called by :func:`recalage.updating.update` before each correction (``adapter=``).
         """
         v = np.asarray(values, float)
-        if self._moved(v) and not self._restore(v) and self._needs_rebuild(problem, v, "correction"):
+        if not self._restore(v) and self._needs_rebuild(problem, v, "correction"):
             self.rebuild(v)
         grew = self.add_parameters(names)
         self._say(f"basis for the correction: {self.reduced.n_basis} vectors")
@@ -389,12 +388,12 @@ class AdaptiveBasis:
         """The problem on a basis valid at the corrected ``values``: rebuilt there when some
         parameter has moved by more than ``rebuild_tol`` (relative) from the basis's values."""
         v = np.asarray(values, float)
-        if not self._moved(v):
-            return problem
-        if self._restore(v):
-            return problem.with_model(self.reduced)
         if not self._needs_rebuild(problem, v, "evaluation"):
             return problem
+        # the basis replaced here comes back if the correction is rejected and the next one starts
+        # again from the values it was built at (for_correction, _restore): one more basis in memory
+        # until then
+        self._saved = self._state()
         self.rebuild(v)
         self._say(f"basis rebuilt at the corrected parameters: {self.reduced.n_basis} vectors")
         return problem.with_model(self.reduced)
