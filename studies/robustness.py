@@ -22,8 +22,10 @@ E_8 x 1.2, in the truth), ``faults`` (sign on sensor 5, gain 1.4 on sensor 12, s
 14, with the paper's model error), ``noise`` (0.5, 1 and 3 % of each mode's peak and of each
 reading), ``remark`` (+30 %, sensor 10 gain 1.025, 1 % of each reading), ``bounds`` (the footbridge
 analogue: bounded stiffness factors, a whole mass matrix without parameters), ``modelform`` (a
-plate measured on a mesh twice as fine, a planted patch). The SYLDA-like example's case is not
-written yet (``--cases sylda`` says so).
+plate measured on a mesh twice as fine, a planted patch), ``sylda`` (the SYLDA-like example at
+``--sylda-dof`` sizes over ``--sylda-seeds`` noise draws, the demo's reduced basis; scored and
+tabled per run by studies/robustness_sylda.py: the three channels, the 11 planted parameters within
+5 % and inside their 95 % intervals, unplanted corrections outside theirs, xi_T against the floor).
 
 Usage::
 
@@ -316,6 +318,7 @@ def main(argv=None):
     here = __file__.rsplit("/", 1)[0]
     sys.path.insert(0, here)
     runs = []
+    sylda_rows = []
     t0 = time.perf_counter()
     compute = settings_from_arguments(a)
     if compute.distributed:
@@ -331,9 +334,18 @@ def main(argv=None):
                   f"{r.planted_in}/{r.planted_n}, unplanted out {r.unplanted_out}, xi_T {r.xi_T:.3f} / floor "
                   f"{r.floor:.3f} %, {r.stop}, {r.seconds:.1f} s (on a worker)", file=sys.stderr)
     for kind in ([] if compute.distributed else a.cases):
-        if kind == "sylda":
-            raise SystemExit("the sylda case is not written yet (docs/robustness.md, SYLDA): run "
-                             "recalage.sylda_demo.run_sylda_demo(dof, seed=...) per draw")
+        if kind == "sylda":  # the SYLDA-like example: its own scoring and table (studies/robustness_sylda.py)
+            from robustness_sylda import SEEDS, line, sylda_run  # noqa: PLC0415
+            from robustness_sylda import table as sylda_table  # noqa: PLC0415
+
+            srun = []
+            for dof in a.sylda_dof or [8000]:
+                for seed in SEEDS[:a.sylda_seeds]:
+                    r, _ = sylda_run(dof, seed)
+                    srun.append(r)
+                    print(line(r), file=sys.stderr, flush=True)
+            sylda_rows.append(sylda_table(srun))
+            continue
         elif kind == "modelform":
             from model_form import model_form_runs  # noqa: PLC0415
 
@@ -346,7 +358,10 @@ def main(argv=None):
                   f"{r.planted_in}/{r.planted_n}, unplanted out {r.unplanted_out}, xi_T {r.xi_T:.3f} / floor "
                   f"{r.floor:.3f} %, {r.stop}, {r.seconds:.1f} s" + (f"  [{'; '.join(r.notes)}]" if r.notes else ""),
                   file=sys.stderr, flush=True)
-    print(table(runs))
+    if runs:
+        print(table(runs))
+    for rows in sylda_rows:
+        print("\n" + rows)
     print(f"\n{len(runs)} runs in {time.perf_counter() - t0:.0f} s")
     if a.json:
         with open(a.json, "w") as fh:

@@ -132,7 +132,7 @@ def sylda_run(dof: int, seed: int, *, settings=None, progress=None, tol: float =
     # the oracle: the truth on the same sensor-handled data and norms, on a basis rebuilt there
     v_true = ex.truth.values
     oracle = basis.for_evaluation(res.problem, v_true).evaluate(v_true, n_model_modes=0, element_maps=False).xi_T
-    run = SyldaRun(dof, model.n_dof, seed, exact, found, len(planted), within, pin, uout, float(res.final.xi_T),
+    run = SyldaRun(int(dof), int(model.n_dof), int(seed), exact, found, len(planted), within, pin, uout, float(res.final.xi_T),
                    float(nf.value), float(nf.low), float(nf.high), str(nf.source), float(oracle), res.stop_reason,
                    len(res.iterations) - 1, seconds, errors, intervals, unpl, notes)
     del np
@@ -173,7 +173,12 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS[:5]))
     ap.add_argument("--jsonl", help="append one JSON line per run")
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--table", nargs="+", metavar="JSONL", help="print the table of runs saved with --jsonl, run nothing")
     a = ap.parse_args(argv)
+    if a.table:
+        rs = [SyldaRun(**json.loads(x)) for f in a.table for x in open(f) if x.strip()]
+        print(table(sorted(rs, key=lambda r: (r.dof, SEEDS.index(r.seed) if r.seed in SEEDS else r.seed))))
+        return
     runs = []
     for dof in a.dof:
         for seed in a.seeds:
@@ -183,7 +188,7 @@ def main(argv=None):
             print(line(r), file=sys.stderr, flush=True)
             if a.jsonl:
                 with open(a.jsonl, "a") as fh:
-                    fh.write(json.dumps(asdict(r)) + "\n")
+                    fh.write(json.dumps(asdict(r), default=float) + "\n")
     print(table(runs))
 
 

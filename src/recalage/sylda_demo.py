@@ -32,12 +32,11 @@ log = logging.getLogger(__name__)
 
 
 def _update_settings(model) -> UpdateSettings:
-    # Only the stiffness parameters are free, as in the paper's Table 4 (its masses are known): a
-    # property of the problem. delta 0.15, xi_0 0.5 and max_iterations 8 are still this example's
-    # own (docs/sylda.md); cumulative, prune and the widening are the library's defaults. The
-    # run with the plain defaults is measured in docs/robustness.md.
+    # The library's defaults (UpdateSettings()), nothing tuned to this example: the only choice is
+    # which parameters are free, a property of the problem (the paper's Table 4 corrects the
+    # stiffnesses, its masses are known). Measured over noise draws and sizes: docs/robustness.md.
     stiff = tuple(n for n in model.parameter_names if not n.startswith("M_"))
-    return UpdateSettings(delta=0.15, xi_0=0.5, max_iterations=8, parameters=stiff)
+    return UpdateSettings(parameters=stiff)
 
 
 def reduced_update(problem: ReducedCREProblem, settings: UpdateSettings, basis: AdaptiveBasis, *,

@@ -380,7 +380,7 @@ def _xi_0_arg(text: str):
 def _update_args(p) -> None:
     from ..updating.loop import UpdateSettings
 
-    _setting_args(p.add_argument_group("updating (override the study file; demo sylda has its own, docs/sylda.md)"),
+    _setting_args(p.add_argument_group("updating (override the study file; or the demo's library defaults)"),
                   UpdateSettings, _update_options())
 
 
@@ -443,7 +443,7 @@ def demo_cmd(args) -> int:
             raise InputError(f"the sylda demo is not available in this build ({exc})") from None
         from ..compute import compute_executor
 
-        # the demo's own settings (docs/sylda.md), with what the command line overrides
+        # the library's defaults (stiffness parameters free), with what the command line overrides
         prog = _progress(args)
         with compute_executor(_compute_settings(args)) as ex:
             try:

@@ -16,7 +16,7 @@ from ..cre.noise import check_stated_noise
 from .correct import FTOL, GTOL, METHOD, METHODS, Correction, correct
 from .identifiability import hold_for_scale
 from .localise import Localisation, correctable_parts, localise
-from .sensors import SensorReport, check_sensors
+from .sensors import SensorReport, check_sensors, recheck_actions
 from .stopping import final_statistics, stop_targets
 from .support import CURVATURES, Support, correction_support
 
@@ -307,7 +307,28 @@ class UpdateResult:
                          "error of those parts: give them parameters or check their model.")
         if self.noise_check:
             lines.append(f"noise: {self.noise_check}.")
+        line = self.model_form()
+        if line:
+            lines.append(line)
         return lines
+
+    def model_form(self) -> str:
+        """In words, when the loop ended on a plateau above the noise floor: the part of xi_T the noise
+        does not explain and no free parameter could lower (a model-form error); "" otherwise."""
+        fl = self.noise_floor
+        if fl is None or self.stop_reason not in ("no progress", "max iterations") or len(self.iterations) < 2:
+            return ""
+        xi = self.final.xi_T
+        top = fl.quantile(1 - MODEL_FORM_LEVEL) if hasattr(fl, "quantile") else fl.high
+        if not xi > top:  # within the noise's reach (a plateau there may be the noise's)
+            return ""
+        return (f"model form: xi_T stays at {xi:.3f} %, above the noise floor ({fl.value:.3f} %, 90 % band "
+                f"{fl.low:.3f}-{fl.high:.3f} %; noise alone exceeds {top:.3f} % once in "
+                f"{1 / MODEL_FORM_LEVEL:.0f} draws), after corrections that widened the selection until they "
+                f"no longer lowered it ({self.stop_reason}): the {xi - fl.value:.3f} percentage points the noise "
+                "does not explain are an error no free parameter represents, a model-form error (mesh, element "
+                "formulation, joints, boundary conditions, a part without parameters). The 95 % intervals "
+                "account for the noise only, not for it: a corrected value may carry part of it.")
 
 
 @dataclass(frozen=True)
@@ -400,8 +421,10 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
     """
     s = settings or UpdateSettings()
     say = progress or (lambda msg: None)
+    original = problem.data  # the readings before the sensor check (recheck_actions)
     problem, report = _checked(problem, check, sensor_options, say, start)
     run = _Run.begin(problem, s, report, say, noise, adapter, on_evaluation, on_iteration, sensor_options, start)
+    run.original = original
     reason = _rounds(run, check, None if start is None else start.stop_reason)
     return _finish(run, reason)
 
@@ -443,6 +466,7 @@ class _Run:
     k: int
     xi_0: float = 0.0
     widen: float = 0.0
+    original: object = None  # the data before the sensor check (the final re-check of its actions)
 
     @classmethod
     def begin(cls, problem, s, report, say, noise, adapter, on_evaluation, on_iteration, sensor_options,
@@ -551,22 +575,44 @@ def _final_sensor_check(run: _Run) -> bool:
     once that is corrected; a model that did not converge still has an error of its own that would
     look like faulty channels next to it (SYLDA at 3.9k DOF: a radial ACU channel), so it is not
     re-checked (the caller's condition).
+
+    First the channels the first check handled (:func:`recalage.updating.sensors.recheck_actions`):
+    a healthy channel next to the initial model's error (SYLDA at 120k DOF: a radial channel of the
+    adapter ring) is no outlier against the updated model, and its readings are restored.
     """
+    handled = _recheck_first_actions(run)
     rep2 = check_sensors(run.problem, progress=run.say, values=run.values, remove=False,
                          **(run.sensor_options or {}))
-    if not rep2.actions:
+    if not rep2.actions and not handled:
         return False
-    run.say("final sensor check against the updated model: " + ", ".join(
-        f"{'/'.join(a.sensors)} {a.diagnosis}" for a in rep2.actions))
-    run.problem = run.problem.with_data(rep2.data)
+    if rep2.actions:
+        run.say("final sensor check against the updated model: " + ", ".join(
+            f"{'/'.join(a.sensors)} {a.diagnosis}" for a in rep2.actions))
+        run.problem = run.problem.with_data(rep2.data)
+        run.report = _merge_reports(run.report, rep2)
+        handled += ["/".join(a.sensors) for a in rep2.actions]
     run.res = run.problem.evaluate(run.values, element_maps=False)
-    run.report = _merge_reports(run.report, rep2)
     run.retarget()
     last = run.its[-1]
     run.its[-1] = dataclasses.replace(last, result=run.res, reason=last.reason + "; then the final sensor check "
-                                      "against the updated model handled " + ", ".join(
-                                          "/".join(a.sensors) for a in rep2.actions))
+                                      "against the updated model handled " + ", ".join(handled))
     return True
+
+
+def _recheck_first_actions(run: _Run) -> list[str]:
+    """The first check's actions tested again at the updated model; the channels restored (their
+    readings back in ``run.problem``'s data, the restorations in ``run.report``): ["A/B restored", ...]."""
+    report = run.report
+    if report is None or not report.actions or run.original is None:
+        return []
+    opts = {k: v for k, v in (run.sensor_options or {}).items() if k in ("z_threshold", "z_threshold_mode")}
+    back = recheck_actions(run.problem, run.original, report, run.values, progress=run.say, **opts)
+    if back is None:
+        return []
+    n0 = len(report.actions)
+    run.report = back
+    run.problem = run.problem.with_data(back.data)
+    return [f"{'/'.join(a.sensors)} restored" for a in back.actions[n0:]]
 
 
 def _finish(run: _Run, reason: str) -> UpdateResult:
@@ -715,6 +761,9 @@ def at_bounds(model, values, names=None, *, rtol: float = 1e-6) -> list[dict]:
                 out.append({"name": p.name, "value": float(vals[i]), "bound": float(b), "side": side})
     return out
 
+
+#: a final xi_T above the floor's (1 - this) quantile after a plateau is attributed to the model form
+MODEL_FORM_LEVEL = 1e-4
 
 BOUND_MEANING = ("the data ask for more than the allowed range: a modelling error of another kind than "
                  "this parameter represents (e.g. a missing mass, joint or boundary condition), or a "

@@ -8,6 +8,7 @@ a channel is an outlier when its robust z-score (a - median(a)) / (1.4826 MAD(a)
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 from dataclasses import dataclass
@@ -125,8 +126,10 @@ class SensorReport:
 
     @property
     def defective(self) -> list[str]:
-        """Channels found defective (corrected or removed)."""
-        return [s for a in self.actions for s in a.sensors]
+        """Channels found defective (corrected or removed), without those restored later
+        (:func:`recheck_actions`)."""
+        back = {s for a in self.actions if a.action == "restored" for s in a.sensors}
+        return [s for a in self.actions if a.action != "restored" for s in a.sensors if s not in back]
 
 
 def _z_of(result: CREResult, label: str, **kw) -> tuple[float, float]:
@@ -251,3 +254,81 @@ def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_
                      f"{actions[-1].action}")
         scores = score_sensors(res, **kw)
     return SensorReport(initial, scores, tuple(actions), data)
+
+
+def _apply(data: ModalData, action: SensorAction) -> ModalData:
+    """``data`` with one correction or removal of :func:`check_sensors` applied."""
+    if action.diagnosis == "swap":
+        return data.swap_sensors(*action.sensors)
+    if action.action == "removed":
+        return data.remove_sensors(list(action.sensors))
+    return data.scale_sensors(list(action.sensors), [action.factor] * len(action.sensors))
+
+
+def replay(original: ModalData, actions) -> ModalData:
+    """The original readings with ``actions`` applied in order (restored ones and what they undo left out)."""
+    back = {s for a in actions if a.action == "restored" for s in a.sensors}
+    data = original
+    for a in actions:
+        if a.action != "restored" and not (set(a.sensors) & back):
+            data = _apply(data, a)
+    return data
+
+
+def recheck_actions(problem: CREProblem, original: ModalData, report: SensorReport, values, *,
+                    z_threshold: float = 6.0, z_threshold_mode: float = 15.0,
+                    progress: Callable[[str], None] | None = None) -> SensorReport | None:
+    """Test the channels handled by the sensor check again, against the updated model.
+
+    The first check scores the channels against the initial model, whose own error can make a
+    healthy channel near it an outlier (SYLDA at 120k DOF: a radial channel of the adapter ring,
+    where the joint's error concentrates). Once the model is updated, each action is tested again:
+    the data with every other action replayed on the ``original`` readings and this one left out.
+    The action is undone (a ``"restored"`` action is added) when the channel is then no outlier
+    and, for a correction, its misfit with the original readings is no larger than with the
+    corrected ones. A real fault (the paper's gain of 1.5, a sign, a swap) stays an outlier
+    against the updated model and is kept.
+
+    Parameters
+    ----------
+    problem : CREProblem
+        The problem the loop works on (its data: ``report.data``).
+    original : ModalData
+        The data before the sensor check.
+    report : SensorReport
+    values : array_like
+        Parameter values of the updated model.
+
+    Returns
+    -------
+    SensorReport or None
+        The report with the restored actions and the replayed data, None when nothing is restored.
+    """
+    kw = dict(z_threshold=z_threshold, z_threshold_mode=z_threshold_mode)
+    actions = list(report.actions)
+    restored = []
+    for a in report.actions:
+        if a.action == "restored" or a.diagnosis == "flagged":
+            continue
+        trial_actions = actions + [SensorAction(a.sensors, a.diagnosis, "restored")]
+        trial = replay(original, trial_actions)
+        tr = problem.with_data(trial).evaluate(values, n_model_modes=0, element_maps=False)
+        rel = [_z_of(tr, s, **kw)[1] for s in a.sensors]
+        if max(rel) >= 1:
+            continue
+        if a.action == "corrected":  # the original readings must fit at least as well as the corrected ones
+            cur = problem.with_data(replay(original, actions)).evaluate(values, n_model_modes=0, element_maps=False)
+            mis = lambda res, s: float(res.sensor_T[list(res.sensor_labels).index(s)])  # noqa: E731
+            if sum(mis(tr, s) for s in a.sensors) > sum(mis(cur, s) for s in a.sensors):
+                continue
+        z_now = max(_z_of(tr, s, **kw)[0] for s in a.sensors)
+        actions.append(SensorAction(a.sensors, a.diagnosis, "restored", float("nan"), a.z_before, z_now))
+        restored.append(a)
+        if progress is not None:
+            progress(f"sensor re-check: {'/'.join(a.sensors)} restored (no outlier against the updated model, "
+                     f"z = {z_now:.1f}: the first check's flag came from the initial model's error)")
+    if not restored:
+        return None
+    data = replay(original, actions)
+    res = problem.with_data(data).evaluate(values, n_model_modes=0, element_maps=False)
+    return dataclasses.replace(report, final=score_sensors(res, **kw), actions=tuple(actions), data=data)
