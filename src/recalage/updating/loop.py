@@ -319,7 +319,7 @@ class UpdateResult:
         if fl is None or self.stop_reason not in ("no progress", "max iterations") or len(self.iterations) < 2:
             return ""
         xi = self.final.xi_T
-        top = fl.quantile(1 - MODEL_FORM_LEVEL) if hasattr(fl, "quantile") else fl.high
+        top = fl.quantile(1 - MODEL_FORM_LEVEL) if hasattr(fl, "quantile") else _quantile(fl, 1 - MODEL_FORM_LEVEL)
         if not xi > top:  # within the noise's reach (a plateau there may be the noise's)
             return ""
         return (f"model form: xi_T stays at {xi:.3f} %, above the noise floor ({fl.value:.3f} %, 90 % band "
@@ -764,6 +764,23 @@ def at_bounds(model, values, names=None, *, rtol: float = 1e-6) -> list[dict]:
 
 #: a final xi_T above the floor's (1 - this) quantile after a plateau is attributed to the model form
 MODEL_FORM_LEVEL = 1e-4
+
+
+def _quantile(fl, p: float) -> float:
+    """The p-quantile of xi_T under noise alone [%]: xi_T^2 as a scaled chi-square with the floor's
+    mean (``value``^2) and 95 % point (``high``), as the band (Satterthwaite)."""
+    from scipy.optimize import brentq
+    from scipy.stats import chi2
+
+    if not (fl.value > 0 and fl.high > fl.value):
+        return float(fl.high)
+    r = (fl.high / fl.value) ** 2
+    f = lambda k: chi2.ppf(0.95, k) / k - r  # noqa: E731 - decreasing in k
+    lo, hi = 0.5, 1e7
+    if f(hi) > 0:
+        return float(fl.high)
+    k = brentq(f, lo, hi) if f(lo) > 0 else lo
+    return float(fl.value * np.sqrt(chi2.ppf(p, k) / k))
 
 BOUND_MEANING = ("the data ask for more than the allowed range: a modelling error of another kind than "
                  "this parameter represents (e.g. a missing mass, joint or boundary condition), or a "
