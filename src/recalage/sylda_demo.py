@@ -14,6 +14,8 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -97,91 +99,173 @@ def run_sylda_demo(dof: int | None = DEFAULT_DOF, out: str | Path | None = None,
     """
     hooks = ProgressHooks.of(progress or ((lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr,
                                                                                           flush=True))))
-    say = hooks.say
-    dof = DEFAULT_DOF if dof is None else dof
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    kw = {} if seed is None else {"seed": seed}
-    ex = sylda_example(dof, **kw)
-    model, data = ex.model, ex.data
-    timings["example"] = time.perf_counter() - t0
+    run = _DemoRun(timings={})
+    _build_example(run, DEFAULT_DOF if dof is None else dof, seed, hooks.say)
+    run.cre = cre or CRESettings()
+    run.settings = _demo_settings(run.model, settings, settings_override)
+    _reduce(run, n_modes_basis, executor, hooks.say)
+    _run_update(run, hooks)
+    _truth_floor(run, hooks.say)
+    if full_check:
+        with _timed(run.timings, "full_checks"):
+            run.checks = _full_order_checks(run.model, run.red_start, run.res, run.cre, check_tol,
+                                            executor, hooks)
+    run.rebuilds = run.basis.rebuilds
+    run.estimate_end = run.basis.estimate(run.res.problem, run.res.values)
+    hooks.say(f"a-posteriori estimate of the reduced J's relative error: start {run.estimate_start.J_relative:.1e}, "
+              f"end {run.estimate_end.J_relative:.1e}")
+    run.loc1 = localise(run.res.iterations[0].result, delta=run.settings.delta)  # after the sensor check
+    text = _report_text(run)
+    (report or hooks.say)(text)
+    summary = _summary(run)
+    _write_outputs(run, summary, text, out, figures_on, hooks.say)
+    return summary
+
+
+@dataclass
+class _DemoRun:
+    """What one run of the demo has built so far (filled step by step by the functions below)."""
+
+    timings: dict
+    example: object = None
+    cre: CRESettings | None = None
+    settings: UpdateSettings | None = None
+    basis: AdaptiveBasis | None = None
+    red_start: object = None        # the reduced model the update started from
+    estimate_start: object = None
+    initial: object = None
+    loc0: object = None
+    res: UpdateResult | None = None
+    n_eval: int = 0
+    bases: list = field(default_factory=list)
+    floor: float = float("nan")
+    checks: list = field(default_factory=list)
+    rebuilds: int = 0
+    estimate_end: object = None
+    loc1: object = None
+
+    @property
+    def model(self):
+        return self.example.model
+
+    @property
+    def data(self):
+        return self.example.data
+
+
+@contextmanager
+def _timed(timings: dict, key: str):
+    """Record the wall time of the block in ``timings[key]`` [s]."""
+    t = time.perf_counter()
+    try:
+        yield
+    finally:
+        timings[key] = time.perf_counter() - t
+
+
+def _build_example(run: _DemoRun, dof: int, seed: int | None, say) -> None:
+    """The SYLDA-like example at ``dof`` (noise seed ``seed``, default the example's), one line on it."""
+    with _timed(run.timings, "example"):
+        run.example = sylda_example(dof, **({} if seed is None else {"seed": seed}))
+    model, data = run.model, run.data
     say(f"SYLDA-like model: {model.n_dof} DOF, {model.elements.n} elements, {len(model.substructures)} "
         f"substructures, {len(model.parameters)} parameters, {data.sensors.n} channels, {data.n_modes} modes "
         f"({data.frequencies_hz.min():.1f}-{data.frequencies_hz.max():.1f} Hz)")
-    cre = cre or CRESettings()
+
+
+def _demo_settings(model, settings: UpdateSettings | None,
+                   override: Callable[[UpdateSettings], UpdateSettings] | None) -> UpdateSettings:
+    """``settings`` or the library's defaults with the stiffness parameters free, then ``override``."""
     s = settings or _update_settings(model)
-    if settings_override is not None:
-        s = settings_override(s)
+    return s if override is None else override(s)
 
-    t = time.perf_counter()
-    basis = AdaptiveBasis(model, data.sensors, n_modes=n_modes_basis, progress=say, executor=executor)
-    red = basis.reduced
-    timings["reduce"] = time.perf_counter() - t
-    say(f"reduced basis: {red.n_basis} vectors ({red.families}) in {timings['reduce']:.1f} s")
-    problem = basis.problem(data, cre)
-    estimate_start = basis.estimate(problem)   # a-posteriori error estimate of the reduced functional
 
-    t = time.perf_counter()
-    initial = problem.evaluate()
-    loc0 = localise(initial, delta=s.delta)
-    say(f"initial model: xi_T = {initial.xi_T:.3f} % with all {data.sensors.n} channels")
-    res, n_eval, bases = reduced_update(problem, s, basis, progress=say, on_evaluation=hooks.evaluation)
-    timings["update"] = time.perf_counter() - t
-    checks = []
-    final_problem = res.problem
-    # the noise floor: the truth itself scored on the same (sensor-corrected) data and norms
-    t = time.perf_counter()
-    v_true = ex.truth.values
-    floor = basis.for_evaluation(final_problem, v_true).evaluate(v_true, n_model_modes=0, element_maps=False).xi_T
-    timings["noise_floor"] = time.perf_counter() - t
-    say(f"noise floor (the truth on these data): xi_T = {floor:.3f} %")
-    if full_check:
-        t = time.perf_counter()
-        checks = _full_order_checks(model, red, res, cre, check_tol, executor, hooks)
-        timings["full_checks"] = time.perf_counter() - t
-    red = final_problem.model
-    rounds = basis.rebuilds
-    estimate_end = basis.estimate(final_problem, res.values)
-    say(f"a-posteriori estimate of the reduced J's relative error: start {estimate_start.J_relative:.1e}, "
-        f"end {estimate_end.J_relative:.1e}")
+def _reduce(run: _DemoRun, n_modes_basis: int, executor, say) -> None:
+    """The reduced basis (low modes + sensor statics, following the parameters)."""
+    with _timed(run.timings, "reduce"):
+        run.basis = AdaptiveBasis(run.model, run.data.sensors, n_modes=n_modes_basis, progress=say, executor=executor)
+    run.red_start = run.basis.reduced
+    say(f"reduced basis: {run.red_start.n_basis} vectors ({run.red_start.families}) in {run.timings['reduce']:.1f} s")
 
-    it0 = res.iterations[0]
-    loc1 = localise(it0.result, delta=s.delta)
-    final_params = res.parameters
-    planted = ex.planted
-    reference = {k: v for k, v in planted["parameters"].items()}
-    parts = report_parts(initial, res, loc0, loc1, reference, closing=False)  # SYLDA blocks before the last line
-    missed = [k for k in reference if k not in final_params]
+
+def _run_update(run: _DemoRun, hooks: ProgressHooks) -> None:
+    """The a-posteriori estimate at the start, the initial evaluation and localisation, the loop."""
+    problem = run.basis.problem(run.data, run.cre)
+    run.estimate_start = run.basis.estimate(problem)   # a-posteriori error estimate of the reduced functional
+    with _timed(run.timings, "update"):
+        run.initial = problem.evaluate()
+        run.loc0 = localise(run.initial, delta=run.settings.delta)
+        hooks.say(f"initial model: xi_T = {run.initial.xi_T:.3f} % with all {run.data.sensors.n} channels")
+        run.res, run.n_eval, run.bases = reduced_update(problem, run.settings, run.basis, progress=hooks.say,
+                                                        on_evaluation=hooks.evaluation)
+
+
+def _truth_floor(run: _DemoRun, say) -> None:
+    """The oracle's noise floor: the planted truth scored on the same (sensor-corrected) data and norms."""
+    v_true = run.example.truth.values
+    with _timed(run.timings, "noise_floor"):
+        run.floor = run.basis.for_evaluation(run.res.problem, v_true).evaluate(
+            v_true, n_model_modes=0, element_maps=False).xi_T
+    say(f"noise floor (the truth on these data): xi_T = {run.floor:.3f} %")
+
+
+def _reference(run: _DemoRun) -> dict:
+    """The planted parameters, name -> planted value (Table 4's reference column)."""
+    return dict(run.example.planted["parameters"])
+
+
+def _report_text(run: _DemoRun) -> str:
+    """The printed report: the beam's blocks, the SYLDA ones before the closing line, the timings."""
+    res, reference = run.res, _reference(run)
+    loc1 = run.loc1
+    parts = report_parts(run.initial, res, run.loc0, loc1, reference, closing=False)  # SYLDA blocks before the last line
+    missed = [k for k in reference if k not in res.parameters]
     if missed:
         parts.append("Planted but not corrected: " + ", ".join(missed))
-    parts.append(closing_line(res, f"noise floor (the planted truth on these data) {floor:.3f} %"))
-    if checks:
+    parts.append(closing_line(res, f"noise floor (the planted truth on these data) {run.floor:.3f} %"))
+    if run.checks:
         parts.append("Reduced vs full-order xi_T: " + "; ".join(
-            f"{name}: {c.xi_T_reduced:.4f} vs {c.xi_T_full:.4f} % ({100 * c.relative_error:.3f} %)" for name, c in checks))
-    parts.append("Timings [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
-    text = "\n\n".join(parts)
-    (report or say)(text)
-    summary = result_summary("sylda", model, data, cre, s, initial, res, loc0, loc1, reference=reference,
+            f"{name}: {c.xi_T_reduced:.4f} vs {c.xi_T_full:.4f} % ({100 * c.relative_error:.3f} %)"
+            for name, c in run.checks))
+    parts.append("Timings [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in run.timings.items()))
+    return "\n\n".join(parts)
+
+
+def _summary(run: _DemoRun) -> dict:
+    """The content of result.json: the beam demo's schema plus ``planted``, ``reference``, ``reduction``."""
+    res, reference, planted = run.res, _reference(run), run.example.planted
+    loc1 = run.loc1
+    summary = result_summary("sylda", run.model, run.data, run.cre, run.settings, run.initial, res, run.loc0, loc1,
+                             reference=reference,
                              planted={"defective_sensors": list(planted["defective_sensors"]),
                                       "parameters": {k: float(v) for k, v in planted["parameters"].items()},
                                       "sensor_faults": {k: float(v) for k, v in planted["sensor_faults"].items()},
                                       "rotated_pairs": planted["rotated_pairs"]})
     summary["reference"] = {k: float(v) for k, v in reference.items()}
-    summary.update(_reduction_summary(model, red, n_eval, bases, rounds, checks, (estimate_start, estimate_end),
-                                      timings, floor, summary.get("noise_floor", {})))
+    summary.update(_reduction_summary(run.model, res.problem.model, run.n_eval, run.bases, run.rebuilds,
+                                      run.checks, (run.estimate_start, run.estimate_end), run.timings, run.floor,
+                                      summary.get("noise_floor", {})))
+    return summary
+
+
+def _write_outputs(run: _DemoRun, summary: dict, text: str, out, figures_on: bool, say) -> None:
+    """result.json (checked finite before anything is written), report.txt and figures, published as one set."""
     from .report.export import strict_json
 
     summary_json = strict_json(summary, "result.json", indent=2)  # nothing written unless finite
-    if out is not None:  # published as one set (recalage.io.outputs)
-        from .io.outputs import OutputSet
+    if out is None:
+        return
+    from .io.outputs import OutputSet
 
-        with OutputSet(out, info={"command": "demo sylda", "name": "sylda"}) as o:
-            write_outputs(o.staging, name="sylda", command="demo sylda", summary=summary, summary_json=summary_json,
-                          text=text, model=model, data=data, initial=initial, update=res, loc0=loc0, loc1=loc1,
-                          inputs=[("SYLDA-like example (generated)", None)], figures_on=figures_on, evaluation=False)
-            o.publish()
-        say(f"wrote {Path(out) / 'result.json'}")
-    return summary
+    res = run.res
+    loc1 = run.loc1
+    with OutputSet(out, info={"command": "demo sylda", "name": "sylda"}) as o:
+        write_outputs(o.staging, name="sylda", command="demo sylda", summary=summary, summary_json=summary_json,
+                      text=text, model=run.model, data=run.data, initial=run.initial, update=res, loc0=run.loc0,
+                      loc1=loc1, inputs=[("SYLDA-like example (generated)", None)], figures_on=figures_on,
+                      evaluation=False)
+        o.publish()
+    say(f"wrote {Path(out) / 'result.json'}")
 
 
 def _full_order_checks(model, red, res, cre, check_tol, executor, hooks) -> list:
