@@ -139,6 +139,57 @@ def sylda_run(dof: int, seed: int, *, settings=None, progress=None, tol: float =
     return run, res
 
 
+def score_result(path, seed: int, seconds: float | None = None, tol: float = 0.05) -> SyldaRun:
+    """Score a ``recalage demo sylda`` result.json (run with the defaults) as :func:`sylda_run` does.
+
+    The truth of an unplanted parameter is its initial value; the oracle is the demo's own
+    ``noise_floor.xi_T`` (the truth on the same sensor-handled data and norms).
+    """
+    r = json.loads(open(path).read())
+    final, init, planted = r["parameters"], r["initial_parameters"], r["planted"]["parameters"]
+    iv = r.get("uncertainty") or {}
+    notes, errors, intervals, unpl = [], {}, {}, {}
+
+    def inside(n, t):
+        d = iv.get(n)
+        return d is not None and d.get("low") is not None and d["low"] <= t <= d["high"]
+
+    within = pin = 0
+    for n, t in planted.items():
+        v = final.get(n, init.get(n))
+        e = v / t - 1
+        errors[n] = float(e)
+        d = iv.get(n)
+        intervals[n] = None if d is None else [d.get("low"), d.get("high")]
+        ok5 = abs(e) <= tol and n in final
+        ok = n in final and inside(n, t)
+        within += ok5
+        pin += ok
+        if n not in final:
+            notes.append(f"{n} not corrected ({e:+.1%})")
+        elif not ok or not ok5:
+            notes.append(f"{n} {e:+.1%}" + ("" if ok else " outside its interval"))
+    uout = 0
+    for n, v in final.items():
+        if n in planted:
+            continue
+        e = v / init[n] - 1
+        unpl[n] = float(e)
+        if not inside(n, init[n]):
+            uout += 1
+            notes.append(f"unplanted {n} {e:+.1%} outside its interval")
+    found = list(r["defective_sensors"])
+    exact = sorted(found) == sorted(r["planted"]["defective_sensors"])
+    if not exact:
+        notes.append(f"channels {found}")
+    nf = r["noise_floor"]
+    wall = sum(r.get("timings_s", {}).values()) if seconds is None else seconds
+    return SyldaRun(int(r["n_dof"]), int(r["n_dof"]), int(seed), exact, found, len(planted), within, pin, uout,
+                    float(r["xi_T_final"]), float(nf["value"]), float(nf["low"]), float(nf["high"]), str(nf["source"]),
+                    float(nf["xi_T"]), r["stop_reason"], len(r["iterations"]) - 1, float(wall), errors, intervals,
+                    unpl, notes)
+
+
 def line(r: SyldaRun) -> str:
     return (f"sylda {r.dof} ({r.n_dof} DOF) seed {r.seed}: channels {'ok' if r.channels_exact else 'WRONG'}, "
             f"planted within 5 % {r.planted_within_5}/{r.planted_n}, in interval {r.planted_in}/{r.planted_n}, "
@@ -174,7 +225,17 @@ def main(argv=None):
     ap.add_argument("--jsonl", help="append one JSON line per run")
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--table", nargs="+", metavar="JSONL", help="print the table of runs saved with --jsonl, run nothing")
+    ap.add_argument("--score", metavar="RESULT_JSON", help="score a `recalage demo sylda` result.json (with --seeds "
+                    "SEED: its noise seed; --dof: the size it was asked for), run nothing")
     a = ap.parse_args(argv)
+    if a.score:
+        r = score_result(a.score, a.seeds[0])
+        r.dof = a.dof[0]
+        print(line(r), file=sys.stderr, flush=True)
+        if a.jsonl:
+            with open(a.jsonl, "a") as fh:
+                fh.write(json.dumps(asdict(r), default=float) + "\n")
+        return
     if a.table:
         rs = [SyldaRun(**json.loads(x)) for f in a.table for x in open(f) if x.strip()]
         print(table(sorted(rs, key=lambda r: (r.dof, SEEDS.index(r.seed) if r.seed in SEEDS else r.seed))))
