@@ -11,7 +11,8 @@ lashing's loss factor 0.06 against 0.02), in one run, prints:
 (c) the reduced basis (:class:`recalage.reduction.forced.ForcedBasis`: modes below 1.5 x the
     highest line, static responses to the 260 sensors and 2 excitations), its build time, and one
     reduced cost evaluation; J and the gradient of the planted parameters against (b);
-(d) the whole reduced update with the defaults (localisation, corrections on the basis extended
+(d) the whole reduced update with the defaults, the stiffness and damping parameters free (the masses
+    known, as in the paper's Table 4; ``--masses`` frees them too) (localisation, corrections on the basis extended
     and rebuilt, xi_0 = "auto", noise floor and 95 % intervals; the sensor check only with
     ``--check``: no channel fault is planted): the planted parameters recovered or not, each with
     its interval.
@@ -47,6 +48,9 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true",
                     help="run the sensor check in (d) (no channel fault is planted; off by default: on this case it "
                          "flags clean channels, docs/frf.md)")
+    ap.add_argument("--masses", action="store_true",
+                    help="free the mass factors too in (d) (default: stiffness and damping, the masses known, as in "
+                         "the paper's Table 4 and the modal SYLDA demo)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
 
@@ -111,7 +115,8 @@ def main(argv=None) -> int:
             print("      " + msg, flush=True)
 
         basis._say = say
-        res, tw, tc = _t(lambda: update(red, UpdateSettings(), check=a.check, adapter=basis, progress=say))
+        free = None if a.masses else tuple(n for n in model.parameter_names if not n.startswith("M_"))
+        res, tw, tc = _t(lambda: update(red, UpdateSettings(parameters=free), check=a.check, adapter=basis, progress=say))
         v = dict(zip(model.parameter_names, res.values))
         u = res.uncertainty
         out.update(t_update=tw, cpu_update=tc, stop=res.stop_reason, xi_T_initial=res.iterations[0].xi_T,

@@ -353,6 +353,11 @@ class ForcedCREResult(CREResult):
         Dissipation-defining displacement.
     f_admissible : ndarray, complex, shape (n_exc, N)
         Force amplitudes of the admissible solution (measured: 1 at the case's excitation).
+    sensor_noise : ndarray, shape (m, N), or None
+        What noise alone puts in :attr:`sensor`, channel by channel: G_ss s_sj^2 / D_j^2 with
+        s_sj^2 = sigma_sj^2 + median_s(sigma_sj)^2 (:func:`sensor_noise_scale`). The sensor check
+        scores ``sensor / sensor_noise``: FRF readings span decades within one case, and their
+        misfits with them, where a mode's channels share one noise level.
     """
 
     case_line: np.ndarray
@@ -361,6 +366,7 @@ class ForcedCREResult(CREResult):
     force: np.ndarray
     Y: np.ndarray
     f_admissible: np.ndarray
+    sensor_noise: np.ndarray | None = None
 
     @property
     def force_T(self) -> np.ndarray:
@@ -560,7 +566,8 @@ class ForcedCREProblem:
             U=U, V=U - lam / system.aK, W=U + lam / system.aM, correlation=None,
             parameters={p.name: float(x) for p, x in zip(m.parameters, v)},
             case_line=line, case_excitation=exc, excitation_labels=self.data.excitations.labels,
-            force=cat([r.force for r in out]) / D2, Y=U + 1j * lam / system.aC, f_admissible=cat([r.f for r in out]))
+            force=cat([r.force for r in out]) / D2, Y=U + 1j * lam / system.aC, f_admissible=cat([r.f for r in out]),
+            sensor_noise=sensor_noise_scale(self, D2))
 
     def cost(self, values=None) -> CostResult:
         """J(k) = sum_cases z e^2 / D^2 and its exact gradient."""
@@ -592,6 +599,27 @@ class ForcedCREProblem:
         e = formulas.Energies(cat([r.xi2 for r in out]), cat([r.D2 for r in out]), cat([r.e2 for r in out]))
         alpha, beta = formulas.cost_weights(self.weights, e)
         return cat([r.data_e2 for r in out]) * alpha[None, :] - cat([r.data_D2 for r in out]) * beta[None, :]
+
+
+def sensor_noise_scale(problem: "ForcedCREProblem", D2: np.ndarray) -> np.ndarray:
+    """G_ss s_sj^2 / D_j^2: the scale of the sensor indicator under noise alone, shape (m, N).
+
+    s_sj^2 = sigma_sj^2 + median_s(sigma_sj)^2, with sigma the standard deviations of the
+    receptances the data carry, or, without them, a common fraction of each reading (the FRF
+    noise model of :mod:`recalage.cre.forced_noise`; the fraction cancels in the robust scores).
+    The median term stands for the noise the CRE fields carry to a channel from the others: a
+    reading near a node of the response has almost no noise of its own, but its admissible field
+    takes the neighbours' (without it such channels score as outliers on noise alone).
+    """
+    d = problem.data
+    m, nf, ne = problem.Pi.shape[0], d.n_freq, d.n_excitations
+    sd = d.displacement_std()
+    sig = np.abs(d.displacement_frf()) if sd is None else sd
+    sig = sig.transpose(0, 2, 1).reshape(m, nf * ne)
+    s2 = sig ** 2 + np.median(sig, axis=0)[None, :] ** 2
+    g = np.real(np.einsum("jss->sj", problem.G))
+    out = g * s2 / np.asarray(D2, float)[None, :]
+    return np.where(out > 0, out, np.max(out) if np.any(out > 0) else 1.0)
 
 
 def _line_task(system, line, ops, theta):

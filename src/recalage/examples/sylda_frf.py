@@ -67,8 +67,13 @@ def sylda_excitations(mesh) -> Sensors:
                    np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
 
 
+#: channel faults of :func:`sylda_frf_example` with ``faults=True``: the modal SYLDA case's two sign errors
+#: on the adapter ring and a gain of 1.4 on a CUH channel (:func:`recalage.examples.sylda.sylda_measurements`)
+FAULTS = {"ACU:045R": -1.0, "ACU:180Z": -1.0, "CUHt:090R": 1.4}
+
+
 def sylda_frf_example(dof: int = DEFAULT_DOF, *, n_lines: int = 50, noise: float = 0.01, seed: int = SEED,
-                      f_range=(5.0, 100.0), solver: str = "auto") -> SyldaFRFExample:
+                      f_range=(5.0, 100.0), solver: str = "auto", faults=None) -> SyldaFRFExample:
     """The SYLDA-like FRF case (see the module's docstring).
 
     Parameters
@@ -83,6 +88,9 @@ def sylda_frf_example(dof: int = DEFAULT_DOF, *, n_lines: int = 50, noise: float
     seed : int
     f_range : (float, float)
         Band of the test [Hz].
+    faults : dict or True, optional
+        Channel label -> gain (-1 for a sign error) applied to the readings after the noise
+        (``True``: :data:`FAULTS`); ``planted["defective_sensors"]`` lists them. Default none.
     """
     base, mesh = sylda_model(dof)
     model = with_loss_factors(base, ETA_MODEL)
@@ -118,4 +126,10 @@ def sylda_frf_example(dof: int = DEFAULT_DOF, *, n_lines: int = 50, noise: float
     eps = (rng.standard_normal(acc.shape) + 1j * rng.standard_normal(acc.shape)) / np.sqrt(2)
     acc = acc * (1 + noise * eps)
     data = FRFData(f, acc, sensors, exc, quantity="acceleration", estimator="H1", std=noise * np.abs(acc))
-    return SyldaFRFExample(model, truth, data, {"parameters": true}, preview)
+    planted = {"parameters": true}
+    if faults:
+        faults = dict(FAULTS if faults is True else faults)
+        # the standard deviations follow the readings (a test estimates them from its own readings)
+        data = data.scale_sensors(list(faults), list(faults.values()))
+        planted.update(defective_sensors=list(faults), sensor_faults=faults)
+    return SyldaFRFExample(model, truth, data, planted, preview)

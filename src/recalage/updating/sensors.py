@@ -66,8 +66,14 @@ class SensorScores:
 def score_sensors(result: CREResult, *, z_threshold: float = 6.0, z_threshold_mode: float = 15.0) -> SensorScores:
     """Scores of every channel from a CRE evaluation."""
     ind = result.sensor_T
-    z = robust_z(ind)
-    zm = np.column_stack([robust_z(result.sensor[:, j]) for j in range(result.sensor.shape[1])])
+    per = result.sensor
+    noise = getattr(result, "sensor_noise", None)   # FRFs: the misfits in units of their noise
+    if noise is not None:
+        per = per / noise
+        z = robust_z(per @ result.weights)
+    else:
+        z = robust_z(ind)
+    zm = np.column_stack([robust_z(per[:, j]) for j in range(per.shape[1])])
     flag = (z > z_threshold) | np.any(zm > z_threshold_mode, axis=1)
     order = np.argsort(-np.maximum(z / z_threshold, zm.max(axis=1) / z_threshold_mode))
     out = tuple(str(result.sensor_labels[i]) for i in order if flag[i])
@@ -169,6 +175,45 @@ def fit_factor(problem: CREProblem, data: ModalData, label: str, values=None) ->
     return float(num / den / peak)
 
 
+def model_coherent(problem: CREProblem, result: CREResult, scores: SensorScores, labels, *,
+                   neighbours: int = 4, share: float = 0.5, z_threshold: float = 6.0,
+                   z_threshold_mode: float = 15.0) -> set:
+    """The outliers among ``labels`` whose misfit the channels responding like them share.
+
+    A channel fault (gain, sign, cable) is the channel's own: the channels next to it fit. A
+    model error misfits a neighbourhood alike (on the SYLDA-like FRF case the initial model's
+    ground spring, 2.4 x too stiff, gave the bottom axial channels factors 1.4-1.8 against their
+    readings, smoothly up the structure). The neighbours of a channel are the ``neighbours``
+    channels whose model responses over the cases are the most correlated with its own
+    (|p_s^H p_t| / (|p_s| |p_t|), p = Pi U with each case's column scaled to unit norm, so that a
+    resonant line does not make every channel alike: no coordinates needed); an outlier is model-coherent
+    when their median misfit (in noise units, the square root of the score that flagged it: over
+    the cases, or in the case where it scores worst) is at least ``share`` of its own. Such
+    channels are left as they are (no correction, no removal).
+    """
+    lab = [str(x) for x in scores.labels]
+    noise = getattr(result, "sensor_noise", None)
+    per = result.sensor if noise is None else result.sensor / noise
+    over = np.sqrt(np.clip(per @ result.weights, 0, None))
+    each = np.sqrt(np.clip(per, 0, None))
+    P = np.asarray(problem.Pi @ result.U)
+    cn = np.linalg.norm(P, axis=0)
+    P = P / np.where(cn > 0, cn, 1.0)[None, :]   # every case counts alike (not the resonant lines alone)
+    nrm = np.linalg.norm(P, axis=1)
+    nrm = np.where(nrm > 0, nrm, 1.0)
+    out = set()
+    for l in labels:
+        i = lab.index(l)
+        c = np.abs(P.conj() @ P[i]) / (nrm * nrm[i])
+        c[i] = -1.0
+        nb = np.argsort(-c)[:neighbours]
+        j = int(np.argmax(scores.z_mode[i]))
+        a = over if scores.z[i] / z_threshold >= scores.z_mode[i, j] / z_threshold_mode else each[:, j]
+        if np.median(a[nb]) >= share * a[i]:
+            out.add(l)
+    return out
+
+
 def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_mode: float = 15.0,
                   max_rounds: int = 10, sign_tolerance: float = 0.15, correct: bool = True,
                   progress: Callable[[str], None] | None = None, values=None,
@@ -207,8 +252,16 @@ def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_
     scores = initial
     actions: list[SensorAction] = []
     left: set = set()  # unexplained outliers kept as they are (remove=False)
+    frf = getattr(res, "sensor_noise", None) is not None
     for _ in range(max_rounds):
         out = tuple(o for o in scores.outliers if o not in left)
+        if frf and out:   # FRFs: a neighbourhood misfitting alike is the model's error, not the channels'
+            coherent = model_coherent(cur, res, scores, out, **kw)
+            if coherent and progress is not None:
+                progress(f"sensor check: {', '.join(sorted(coherent))} misfit like their neighbours "
+                         "(a model error there, not a channel fault): left as they are")
+            left |= coherent
+            out = tuple(o for o in out if o not in coherent)
         if not out:
             break
         handled = False
