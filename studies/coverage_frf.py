@@ -16,6 +16,8 @@ Usage::
 
     nice -n 5 python studies/coverage_frf.py --draws 50
     nice -n 5 python studies/coverage_frf.py --draws 50 --estimated
+    nice -n 5 python studies/coverage_frf.py --draws 35 --seed0 3035 --json b.json   # chunks, then
+    python studies/coverage_frf.py --from-json a.json b.json c.json
 
 Prints one block of results; ``--json FILE`` writes the raw numbers.
 """
@@ -158,11 +160,18 @@ def main(argv=None) -> int:
                     help="correct E_7 and eta_3 only (no sensor fault, no loop): the intervals alone")
     ap.add_argument("--seed0", type=int, default=3000)
     ap.add_argument("--json")
-    ap.add_argument("--from-json")
+    ap.add_argument("--from-json", nargs="+", help="summarise the rows of these files (chunks of draws) together")
     a = ap.parse_args(argv)
     if a.from_json:
-        with open(a.from_json) as fh:
-            print(summarise(json.load(fh), a.estimated))
+        rows = []
+        for f in a.from_json:
+            with open(f) as fh:
+                rows.extend(json.load(fh))
+        seeds = [r["seed"] for r in rows]
+        if len(set(seeds)) != len(seeds):
+            print("the files share draws (same seeds): give chunks of different --seed0", file=sys.stderr)
+            return 2
+        print(summarise(rows, a.estimated))
         return 0
     t0 = time.perf_counter()
     rows = []
