@@ -140,12 +140,18 @@ def run_draws(seeds, noise: float, kind: str, given: bool, check: bool, assume: 
     return run_all(executor, one_draw, [(int(s), noise, kind, given, check, assume) for s in seeds], on_done=on_done)
 
 
-def summarise(rows: list[dict], noise: float, kind: str) -> str:
-    lines = [f"noise {100 * noise:g} % of each {'mode peak' if kind == 'peak' else 'reading'}, {len(rows)} draws"]
+def coverage_lines(rows: list[dict], *, count_at_bound: bool = True) -> list[str]:
+    """The 95 % intervals' coverage over the draws' rows, all corrected parameters together and each
+    one with its binomial interval and the error in units of the reported std (lines of text; the
+    FRF study's too, studies/coverage_frf.py). ``count_at_bound``: a parameter at a bound counts in
+    the coverage (it never counts in the error / std)."""
+    lines = []
     per: dict = {}
     zs: dict = {}
     for r in rows:
         for n, p in r["parameters"].items():
+            if p["at_bound"] and not count_at_bound:
+                continue
             per.setdefault(n, []).append(p["inside"])
             if not p["at_bound"] and p["low"] > 0:
                 # the error in units of the reported std of log k: mean ~0 and sd ~1 if the
@@ -164,6 +170,12 @@ def summarise(rows: list[dict], noise: float, kind: str) -> str:
         z = np.asarray(zs.get(name, [np.nan]))
         lines.append(f"  {name}: {sum(v)} of {len(v)} ({100 * lo:.1f}-{100 * hi:.1f} %); error / std: mean "
                      f"{np.mean(z):+.2f}, sd {np.std(z):.2f}")
+    return lines
+
+
+def summarise(rows: list[dict], noise: float, kind: str) -> str:
+    lines = [f"noise {100 * noise:g} % of each {'mode peak' if kind == 'peak' else 'reading'}, {len(rows)} draws"]
+    lines += coverage_lines(rows)
     lz = np.array([r["linear_z"] for r in rows if r.get("linear_z") is not None])
     if lz.size:
         k_in = int(np.sum(np.abs(lz) <= 1.959963984540054))

@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from coverage import binomial_interval
+from coverage import binomial_interval, coverage_lines
 
 
 def fixed_draw(seed: int, estimated: bool) -> dict:
@@ -112,28 +112,7 @@ def one_draw(seed: int, estimated: bool) -> dict:
 def summarise(rows: list[dict], estimated: bool) -> str:
     lines = [f"beam-frf, 1 % noise of each FRF reading, {len(rows)} draws, noise level "
              f"{'estimated from the residuals' if estimated else 'carried by the data'}"]
-    per: dict = {}
-    zs: dict = {}
-    for r in rows:
-        for n, p in r["parameters"].items():
-            if p["at_bound"]:
-                continue
-            per.setdefault(n, []).append(p["inside"])
-            if p["low"] > 0:
-                s = np.log(p["high"] / p["low"]) / (2 * 1.959963984540054)
-                zs.setdefault(n, []).append(np.log(p["value"] / p["true"]) / s)
-    k = sum(sum(v) for v in per.values())
-    n = sum(len(v) for v in per.values())
-    if n:
-        lo, hi = binomial_interval(k, n)
-        lines.append(f"coverage of the 95 % intervals, all corrected parameters: {k} of {n} = {100 * k / n:.1f} % "
-                     f"(95 % binomial interval {100 * lo:.1f}-{100 * hi:.1f} %)")
-    for name in sorted(per, key=lambda s: (-len(per[s]), s)):
-        v = per[name]
-        lo, hi = binomial_interval(sum(v), len(v))
-        z = np.asarray(zs.get(name, [np.nan]))
-        lines.append(f"  {name}: {sum(v)} of {len(v)} ({100 * lo:.1f}-{100 * hi:.1f} %); error / std: mean "
-                     f"{np.mean(z):+.2f}, sd {np.std(z):.2f}")
+    lines += coverage_lines(rows, count_at_bound=False)
     xt = np.array([r["xi_T_truth"] for r in rows])
     inb = np.array([r["floor_low"] <= r["xi_T_truth"] <= r["floor_high"] for r in rows])
     lo, hi = binomial_interval(int(inb.sum()), len(rows))

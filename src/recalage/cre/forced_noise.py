@@ -130,7 +130,7 @@ def estimate_forced_noise(problem, values=None, *, shape: str = "reading", n_par
     NoiseModel
         An upper bound where the model has errors (a model-form error reads as noise).
     """
-    from .noise import NoiseModel, noise_directions
+    from .noise import NoiseModel, fit_correction, noise_directions, scatter_terms
 
     if shape not in ("peak", "reading"):
         raise InputError(f"noise shape must be 'peak' or 'reading', got {shape!r}")
@@ -139,20 +139,9 @@ def estimate_forced_noise(problem, values=None, *, shape: str = "reading", n_par
     z = problem.weights
     obs = expc = n_eff = 0.0
     for j, lam, _, res, D2 in case_responses(problem, problem.model.parse(values), dirs):
-        G = problem.G[j]
-        w = z[j] / D2
-        r0, rE = res[:, 0], res[:, 1:]
-        E = dirs[j]
-        obs += w * float(np.real(np.vdot(r0, G @ r0)))
-        expc += w * float(np.real(np.einsum("iq,iq->", rE.conj(), G @ rE)))
-        PU = rE + E                       # Pi U_E = Hh E
-        nrm = np.real(np.einsum("iq,iq->q", E.conj(), E))
-        nz = nrm > 0
-        tr = float(np.real(np.sum(np.einsum("iq,iq->q", E.conj(), PU)[nz] / nrm[nz]))) / 2  # complex: 2 per reading
-        n_eff += np.count_nonzero(np.abs(E).sum(axis=1)) - tr
-    if expc <= 0 or obs < 0:
-        raise InputError("the noise level cannot be estimated from these FRFs (no residual degrees of freedom)")
-    corr = max(n_eff - n_parameters, 0.5 * n_eff) / n_eff if n_eff > 0 else 1.0
+        o, e, _, n = scatter_terms(z[j] / D2, problem.G[j], res[:, 0], res[:, 1:], dirs[j])
+        obs, expc, n_eff = obs + o, expc + e, n_eff + n
+    corr = fit_correction(obs, expc, n_eff, n_parameters, "these FRFs")
     level = float(np.sqrt(obs / (expc * corr)))
     log.info("FRF noise estimated from the residuals: %.4g (%s), %.1f residual degrees of freedom, %d parameters",
              level, shape, n_eff, n_parameters)

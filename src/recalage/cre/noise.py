@@ -304,6 +304,38 @@ def estimate_noise(problem, values=None, *, shape: str = "peak", n_parameters: i
                       "freedom; an upper bound if the model has errors)", dof)
 
 
+def scatter_terms(w: float, G: np.ndarray, r0: np.ndarray, rE: np.ndarray, E: np.ndarray) -> tuple[float, float, float, float]:
+    """One mode's (or FRF case's) share of the residual-scatter estimate (:func:`residual_scale`,
+    :func:`recalage.cre.forced_noise.estimate_forced_noise`): (obs, expc, frob, n_eff).
+
+    ``r0`` (m,): the residual Pi U - Ut at the data; ``rE`` (m, q): the residuals' response to the
+    noise directions ``E`` (m, q); ``w`` the case's weight z_j / D_j^2, ``G`` its norm (m, m).
+    obs = w r0^H G r0, expc = w tr Re(rE^H G rE), frob = w^2 ||Re(rE^H G rE)||_F^2 and n_eff the
+    channels that carry noise less the trace of the hat matrix (Pi U_E = E + r_E = Hh E; halved
+    for complex readings: two real numbers each).
+    """
+    obs = w * float(np.real(np.vdot(r0, G @ r0)))
+    A = np.real(rE.conj().T @ (G @ rE))
+    expc = w * float(np.trace(A))
+    frob = w ** 2 * float(np.sum(A * A.T))
+    PU = rE + E
+    nz = np.abs(E).max(axis=0) > 0
+    q = E.shape[1]
+    tr = float(np.real(np.sum([PU[:, k] @ E[:, k].conj() / (E[:, k] @ E[:, k].conj()) for k in range(q)
+                               if nz[k]])))
+    if np.iscomplexobj(E):
+        tr /= 2
+    return obs, expc, frob, np.count_nonzero(np.abs(E).sum(axis=1)) - tr
+
+
+def fit_correction(obs: float, expc: float, n_eff: float, n_parameters: int, what: str) -> float:
+    """The factor on the expected scatter for the ``n_parameters`` fitted (each about one residual
+    degree of freedom, at most half of them); InputError when nothing is left to estimate from."""
+    if expc <= 0 or obs < 0:
+        raise InputError(f"the noise level cannot be estimated from {what} (no residual degrees of freedom)")
+    return max(n_eff - n_parameters, 0.5 * n_eff) / n_eff if n_eff > 0 else 1.0
+
+
 def residual_scale(problem, values, noise: NoiseModel, *, n_parameters: int = 0) -> tuple[float, float | None, float]:
     """How many times ``noise`` the scatter of the sensor residuals at ``values`` is: (factor, dof, n_eff).
 
@@ -320,25 +352,9 @@ def residual_scale(problem, values, noise: NoiseModel, *, n_parameters: int = 0)
     n_eff = 0.0
     frob = 0.0  # sum_j w_j^2 ||A_j||_F^2, A_j = Re(r_E^H G r_E): Var(obs) = 2 f^4 frob
     for j, (r, E) in enumerate(zip(resp, dirs)):
-        G = problem.G[j]
-        r0 = r.residual[:, 0]
-        rE = r.residual[:, 1:]
-        obs += w[j] * float(np.real(np.vdot(r0, G @ r0)))
-        A = np.real(rE.conj().T @ (G @ rE))
-        expc += w[j] * float(np.trace(A))
-        frob += w[j] ** 2 * float(np.sum(A * A.T))
-        # hat matrix trace: Pi U_E = E + r_E; Hh E = Pi U_E -> tr(Hh) from the diagonal directions
-        PU = rE + E
-        nz = np.abs(E).max(axis=0) > 0
-        q = E.shape[1]
-        tr = float(np.real(np.sum([PU[:, k] @ E[:, k].conj() / (E[:, k] @ E[:, k].conj()) for k in range(q)
-                                   if nz[k]])))
-        if np.iscomplexobj(E):
-            tr /= 2
-        n_eff += np.count_nonzero(np.abs(E).sum(axis=1)) - tr
-    if expc <= 0 or obs < 0:
-        raise InputError("the noise level cannot be estimated from these data (no residual degrees of freedom)")
-    corr = max(n_eff - n_parameters, 0.5 * n_eff) / n_eff if n_eff > 0 else 1.0
+        o, e, f, n = scatter_terms(w[j], problem.G[j], r.residual[:, 0], r.residual[:, 1:], E)
+        obs, expc, frob, n_eff = obs + o, expc + e, frob + f, n_eff + n
+    corr = fit_correction(obs, expc, n_eff, n_parameters, "these data")
     # Satterthwaite: obs ~ f^2 expc chi2(nu) / nu with nu = 2 E^2 / Var = expc^2 / frob, less the
     # parameters fitted (as the level's correction)
     dof = float(expc**2 / frob * corr) if frob > 0 else None
