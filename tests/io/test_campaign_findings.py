@@ -410,3 +410,27 @@ def test_an_unknown_settings_key_is_a_short_line(tmp_path):
     msg = str(exc.value)
     assert "unknown key 'settings.quantity'" in msg and "docs/study-file.md" in msg, msg
     assert len(msg) - len(str(p)) < 200, msg
+
+
+@pytest.mark.parametrize("key, change", [("indices", lambda a: a * (1 + 1j)), ("indices", lambda a: a + 0.5),
+                                         ("indptr", lambda a: a.astype(float) + 0.25)])
+def test_sparse_npz_index_arrays_that_are_not_integers_are_refused(tmp_path, key, change):
+    # the default tier's fuzz cases at 1eb3004 (study-matrices): scipy's load_npz cast complex indices to int
+    # with only a ComplexWarning, and indices 2.5 to 2, reading another matrix without a word
+    import scipy.sparse as sp
+
+    from recalage.io.matrices import read_matrix
+
+    a = sp.random(6, 6, density=0.5, format="csr", random_state=1)
+    a = (a + a.T).tocsr()
+    sp.save_npz(tmp_path / "k.npz", a)
+    z = dict(np.load(tmp_path / "k.npz"))
+    z[key] = change(z[key])
+    np.savez(tmp_path / "bad.npz", **z)
+    with pytest.raises(InputError, match=rf"bad\.npz: sparse matrix array '{key}' holds (complex128|float64) values that "
+                                         r"are not integers"):
+        read_matrix(tmp_path / "bad.npz")
+    c = a.tocoo()  # COO arrays with integral float indices (as MATLAB or a computation writes them) still read
+    np.savez(tmp_path / "coo.npz", row=c.row.astype(float), col=c.col.astype(float), data=c.data,
+             shape=np.array(c.shape, float))
+    assert abs(read_matrix(tmp_path / "coo.npz") - a).max() == 0

@@ -76,6 +76,28 @@ def _pick(d: Mapping, name: str | None, p: Path, what: str):
     return next(iter(d.values()))
 
 
+def _check_index_arrays(p: Path) -> None:
+    """The index arrays of a sparse npz (``save_npz``'s indices/indptr/row/col/offsets, or COO row/col/shape)
+    must hold integers: scipy casts floats and complex numbers to int silently (index 2.5 read as 2)."""
+    try:
+        with np.load(str(p), allow_pickle=False) as z:
+            keys = set(z.files)
+            if not ("format" in keys or {"row", "col", "data", "shape"} <= keys):
+                return
+            for k in ("indices", "indptr", "row", "col", "offsets", "shape"):
+                v = z[k] if k in keys else None
+                if v is None or v.dtype.kind in "iu":
+                    continue
+                ok = v.dtype.kind == "f" and bool(np.all(np.isfinite(v))) and bool(np.all(v == np.round(v)))
+                if not ok:
+                    raise InputError(f"sparse matrix array '{k}' holds {v.dtype} values that are not integers "
+                                     "(a damaged file?)", source=str(p))
+    except InputError:
+        raise
+    except Exception:  # unreadable: the reader below names what is wrong
+        return
+
+
 def read_matrix(path, name: str | None = None) -> sp.csr_matrix:
     """A sparse matrix from a file (see the module docstring); ``path`` may be ``"file.mat:NAME"``."""
     p, name, suf = _existing(path, name)
@@ -84,6 +106,8 @@ def read_matrix(path, name: str | None = None) -> sp.csr_matrix:
             a = read_matrix_market(p)
         elif suf == ".npz":
             bad_sparse = None
+            if name is None:
+                _check_index_arrays(p)
             try:
                 a = sp.load_npz(str(p)) if name is None else None
             except (ValueError, KeyError, OSError, TypeError, IndexError) as exc:
