@@ -43,3 +43,28 @@ def test_intervals_take_students_t_for_an_estimated_level():
     for u in (a, b):
         assert np.isclose(np.log(u.high[0] / u.values[0]), u.quantile * u.log_std[0], rtol=1e-10)
         assert np.isclose(np.log(u.values[0] / u.low[0]), u.quantile * u.log_std[0], rtol=1e-10)
+
+
+def test_estimated_gain_scatter_matches_monte_carlo_and_enters_the_intervals():
+    from recalage.examples.beam import beam_model
+    from recalage.updating.sensors import fit_factor, gain_weights
+    from recalage.updating.uncertainty import gain_covariance
+
+    ref = beam_reference()
+    draws = [beam_measurements(seed=s, truth=beam_model(), bad_sensor=None, faults={"12": 1.4}) for s in range(40)]
+    la = [np.log(fit_factor(CREProblem(ref, d), d, "12", ref.values) * 1.4) for d in draws]
+    d = draws[0].scale_sensors(["12"], [1 / 1.4])
+    p = CREProblem(ref, d)
+    i = d.sensors.index(["12"])[0]
+    w, m = gain_weights(p, d, "12", ref.values), np.abs(p.ut[i])
+    sd = NoiseModel.of_peak(0.01).displacement_std(d)[i]
+    predicted = np.sqrt(np.sum(w**2 * m**2 * sd**2)) / np.sum(w * m**2)
+    assert 0.7 < np.std(la) / predicted < 1.35, (np.std(la), predicted)        # 40 draws: +-16 %
+    # the factor's scatter adds a positive semi-definite term to the covariance, and widens the interval
+    nm = NoiseModel.of_peak(0.01)
+    a = parameter_uncertainty(p, ["E_7", "rho_7"], ref.values, nm)
+    b = parameter_uncertainty(p, ["E_7", "rho_7"], ref.values, nm, gains=["12"])
+    extra = b.log_std ** 2 - a.log_std ** 2
+    assert np.all(extra > 0) and np.all(b.high - b.low > a.high - a.low)
+    Hinv = np.linalg.inv(np.eye(2))
+    assert np.all(np.linalg.eigvalsh(gain_covariance(p, ["E_7", "rho_7"], ref.values, nm, ["12"], Hinv)) >= -1e-18)

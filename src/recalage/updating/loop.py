@@ -629,11 +629,22 @@ def _finish(run: _Run, reason: str) -> UpdateResult:
     last = its[-1]
     its[-1] = dataclasses.replace(last, result=problem.evaluate(values))  # with the element maps
     out = UpdateResult(tuple(its), run.report, reason, values, problem)
-    floor, unc = final_statistics(problem, values, list(out.parameters), run.noise, run.say, xi_T=its[-1].xi_T)
+    floor, unc = final_statistics(problem, values, list(out.parameters), run.noise, run.say, xi_T=its[-1].xi_T,
+                                  gains=_estimated_gains(run.report, problem.data))
     stated = check_stated_noise(problem, values, floor.noise, n_parameters=len(out.parameters))
     if stated:
         run.say(f"noise: {stated}")
     return dataclasses.replace(out, noise_floor=floor, uncertainty=unc, noise_check=stated)
+
+
+def _estimated_gains(report: SensorReport | None, data) -> list[str]:
+    """Channels whose readings the sensor check multiplied by a factor fitted to these data (gain and
+    sign corrections) and that are still in ``data``."""
+    if report is None:
+        return []
+    have = set(data.sensors.labels)
+    return list(dict.fromkeys(a.sensors[0] for a in report.actions if a.action == "corrected"
+                              and a.diagnosis in ("gain", "sign") and a.sensors[0] in have))
 
 
 def _restart(problem: CREProblem, start: LoopState, names, say):

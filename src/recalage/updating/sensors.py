@@ -146,6 +146,19 @@ def _z_of(result: CREResult, label: str, **kw) -> tuple[float, float]:
     return float(sc.z[i]), float(rel)
 
 
+def gain_weights(problem: CREProblem, data: ModalData, label: str, values=None) -> np.ndarray:
+    """The weights w_j of :func:`fit_factor`'s match of a channel, per mode (or FRF case), shape (N,),
+    in the units of the channel's readings squared (G_ss z_j / D_j^2 of the CRE without the channel,
+    with its shape scale)."""
+    sub = problem.with_data(data.remove_sensors([label]))
+    res = sub.evaluate(values, n_model_modes=0, element_maps=False)
+    i = data.sensors.index([label])[0]
+    full = problem if problem.data is data else problem.with_data(data)
+    scale = np.ones(res.D2.shape[0]) if getattr(res, "shape_scale", None) is None else res.shape_scale
+    gss = full.G[:, i, i] if full.G.shape[1] == data.sensors.n else np.ones(res.D2.shape[0])
+    return res.weights * gss / res.D2 / scale**2
+
+
 def fit_factor(problem: CREProblem, data: ModalData, label: str, values=None) -> float:
     """Correction factor a of a channel: readings times a best match the model-based prediction.
 

@@ -50,7 +50,7 @@ def stop_targets(problem, values, settings, noise, n_parameters: int, say=None) 
     return float(fl.high), (0.0 if level is None else fl.quantile(1 - level))
 
 
-def final_statistics(problem, values, names, noise, say=None, xi_T: float | None = None
+def final_statistics(problem, values, names, noise, say=None, xi_T: float | None = None, gains=()
                      ) -> tuple[NoiseFloor | None, ParameterUncertainty | None]:
     """The floor at the final values and the uncertainty of the corrected parameters ``names``
     (modes or FRFs: :mod:`recalage.cre.forced_noise`).
@@ -58,6 +58,8 @@ def final_statistics(problem, values, names, noise, say=None, xi_T: float | None
     When the final ``xi_T`` [%] lies above the floor's band, the noise does not explain the misfit:
     the intervals are widened by xi_T / floor (:func:`misfit_factor`), as if the part the noise
     does not explain (a model error no free parameter represents) were noise of the same form.
+    ``gains``: channels whose factor the sensor check estimated from these data (their scatter is
+    in the intervals, :func:`recalage.updating.uncertainty.gain_covariance`).
     """
     floor = floor_at(problem, values, noise, len(names))
     unc = None
@@ -66,7 +68,7 @@ def final_statistics(problem, values, names, noise, say=None, xi_T: float | None
         nm = floor.noise
         if f > 1:
             nm = nm.scaled(f, source=f"{nm.source}, times {f:.3g} for the misfit it does not explain")
-        unc = parameter_uncertainty(problem, names, values, nm)
+        unc = parameter_uncertainty(problem, names, values, nm, gains=gains)
         if f > 1:
             unc = dataclasses.replace(unc, warnings=unc.warnings + (
                 f"xi_T {xi_T:.3f} % is above the noise floor's band ({floor.low:.3f}-{floor.high:.3f} %, floor "

@@ -239,7 +239,7 @@ def _at_bound(model, idx, v, rtol: float = 1e-6) -> dict:
 
 def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = None, *,
                           hessian: np.ndarray | None = None, n_parameters: int | None = None,
-                          step: float = 1e-3) -> ParameterUncertainty:
+                          step: float = 1e-3, gains=()) -> ParameterUncertainty:
     """Standard deviation, 95 % interval and correlation of the corrected parameters ``names``.
 
     Parameters
@@ -260,6 +260,10 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
         Parameters fitted, for the noise estimate (default len(names)).
     step : float
         Finite-difference step in x.
+    gains : sequence of str
+        Channels whose readings were multiplied by a factor estimated from these data (the sensor
+        check's gain corrections): the factor's own scatter is propagated to the parameters
+        (:func:`gain_covariance`), so the intervals account for it.
 
     Returns
     -------
@@ -289,6 +293,8 @@ def parameter_uncertainty(problem, names, values, noise: NoiseModel | None = Non
         Hinv, ident = _inverse_curvature(H, [names[i] for i in free], logscale[free])
         warnings += ident + _scale_warnings(problem, [names[i] for i in free], v, logscale[free])
         C = Hinv @ (MEx @ MEx.T) @ Hinv
+        if gains and not _forced_problem(problem):
+            C = C + gain_covariance(problem, [names[i] for i in free], v, nm, gains, Hinv, step)
         out.fill(C, free, k, logscale, scale)
         warnings += _correlation_warnings(out.correlation, names, free)
     warnings += _noise_warnings(nm)
@@ -311,6 +317,52 @@ def interval_quantile(noise: NoiseModel) -> float:
     from scipy.stats import t
 
     return float(t.ppf(0.975, dof))
+
+
+def _forced_problem(problem) -> bool:
+    from ..cre.forced_noise import is_forced
+
+    return is_forced(problem)
+
+
+def gain_covariance(problem, names, values, noise: NoiseModel, gains, Hinv, step: float = 1e-3) -> np.ndarray:
+    """Covariance of the log-parameters ``names`` from estimated channel gains, shape (p, p).
+
+    A gain correction multiplies a channel's readings by a = 1 / g_hat, estimated from the same
+    readings (:func:`recalage.updating.sensors.fit_factor`: a weighted least-squares match of the
+    channel to the model's prediction without it). To first order its relative error is
+    d log a = -sum_j w_j m_j dm_j / sum_j w_j m_j^2 over the channel's readings m_j (corrected
+    units) with noise dm_j of std sigma_j, so Var(log a) = sum_j w_j^2 m_j^2 sigma_j^2 / (sum_j w_j
+    m_j^2)^2; it moves the parameters by dx = -H^-1 d(grad_x J)/d(log a) d log a (central
+    differences of the exact gradient with the channel scaled by exp(+-step)). The prediction
+    comes from the other channels, so the factor's error is taken as independent of theirs.
+    """
+    from ..updating.sensors import gain_weights
+
+    model = problem.model
+    v = np.asarray(values, float)
+    idx = model.parameter_index(list(names))
+    k = v[idx]
+    dxk = np.where(k > 0, k, np.where(k != 0, np.abs(k), 1.0))
+    data = problem.data
+    sd = noise.displacement_std(data)        # in the units of problem.ut
+    out = np.zeros((idx.size, idx.size))
+    for label in gains:
+        i = data.sensors.index([label])[0]
+        w = gain_weights(problem, data, label, v)
+        m = np.abs(problem.ut[i])
+        den = float(np.sum(w * m**2))
+        if not den > 0:
+            continue
+        var = float(np.sum(w**2 * m**2 * sd[i] ** 2)) / den**2
+        g = []
+        for sgn in (1.0, -1.0):
+            p2 = problem.with_data(data.scale_sensors([label], [np.exp(sgn * step)]))
+            g.append(p2.cost(v).gradient[idx] * dxk)
+        dgrad = (g[0] - g[1]) / (2 * step)
+        dx = -Hinv @ dgrad
+        out += var * np.outer(dx, dx)
+    return out
 
 
 def _bound_warnings(bounds: dict, names: list, v: np.ndarray, idx: np.ndarray) -> list[str]:
