@@ -685,18 +685,7 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
     """
     model = problem.model
     start = problem
-    rungs = []  # (delta, selection)
-    sel = tuple(loc.selected)
-    d = s.delta
-    cands = set(loc.candidates or loc.labels)
-    while True:
-        if _free_of(model, sel, allowed):
-            rungs.append((d, sel))
-        near = bool(rungs) and res.xi_T <= widen
-        if set(sel) >= cands or len(rungs) > s.max_widen or near:
-            break
-        d = d * s.widen_factor
-        sel = loc.widened(d)
+    rungs, near = _ladder(model, loc, s, allowed, res.xi_T, widen)
     if not rungs:
         return start, None, False
     target = res.xi_T * (1 - s.min_progress)
@@ -745,6 +734,31 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
         first = False
     if not tried:
         return start, None, False
+    return _best_tried(tried, start, target, near, res.xi_T, widen, s, say, k)
+
+
+def _ladder(model, loc: Localisation, s: UpdateSettings, allowed, xi_T: float, widen: float):
+    """The selections an iteration may try, ([(delta, selection)], near): the localisation's, then
+    wider ones (delta times ``widen_factor``, at least one more substructure each), at most
+    ``max_widen`` more, none once xi_T is within the noise's reach (``near``: xi_T <= ``widen``)."""
+    rungs = []  # (delta, selection)
+    sel = tuple(loc.selected)
+    d = s.delta
+    cands = set(loc.candidates or loc.labels)
+    while True:
+        if _free_of(model, sel, allowed):
+            rungs.append((d, sel))
+        near = bool(rungs) and xi_T <= widen
+        if set(sel) >= cands or len(rungs) > s.max_widen or near:
+            break
+        d = d * s.widen_factor
+        sel = loc.widened(d)
+    return rungs, near
+
+
+def _best_tried(tried, start, target: float, near: bool, xi_T: float, widen: float, s: UpdateSettings, say, k):
+    """When no correction passed outright: the best that gained ``min_progress`` with a parameter at a
+    bound (kept), else the best that lowered xi_T at all (kept, the loop stops), else none."""
     good = [t for t in tried if t[0] <= target]
     if good:  # every passing correction put a parameter at a bound: keep the best, say so
         xi, prob, cor, new, sel, free, note, hit = min(good, key=lambda t: t[0])
@@ -752,10 +766,10 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
                       "(no widening avoided it)"), True
     xi, prob, cor, new, sel, free, note, hit = min(tried, key=lambda t: t[0])
     if near:
-        note += (f"; not widened: xi_T {res.xi_T:.3f} % is within what noise alone gives once in "
+        note += (f"; not widened: xi_T {xi_T:.3f} % is within what noise alone gives once in "
                  f"{1 / s.widen_level:.0f} draws (below {widen:.3f} %), a plateau there is the noise's")
-        say(f"iteration {k}: not widened (xi_T {res.xi_T:.3f} % below the floor's widening threshold {widen:.3f} %)")
-    if new.xi_T < res.xi_T:
+        say(f"iteration {k}: not widened (xi_T {xi_T:.3f} % below the floor's widening threshold {widen:.3f} %)")
+    if new.xi_T < xi_T:
         return prob, (cor, new, sel, free, note + "; no widening gained min_progress: kept, stop"), False
     return start, None, False
 
