@@ -242,3 +242,46 @@ def test_a_loss_factor_below_param_g_cannot_be_written(tmp_path):
     r = read_bdf(beam_deck(tmp_path, 0.02, 0.05, f8("PARAM", "G", 0.01)))
     with pytest.raises(InputError, match=r"substructure 'PBAR 1': loss factor 0.005 is below PARAM G = 0.01"):
         write_bdf_patch(tmp_path / "p.bdf", r, {"eta_PBAR 1": 0.005})
+
+
+def test_spring_ge_celas2_and_pelas_and_its_write_back(tmp_path):
+    """GE on springs: CELAS2 (field 8) and PELAS (field 4); D = GE K of the springs, written back to the cards."""
+    from recalage.io.bdf_write import write_bdf_updated
+
+    s = "SOL 108\nCEND\nBEGIN BULK\n" + f8("GRID", 1, "", 0.0, 0.0, 0.0, "", 23456) + f8("GRID", 2, "", 1.0, 0.0, 0.0,
+                                                                                       "", 23456)
+    s += f8("CONM2", 101, 1, "", 1.0) + f8("CONM2", 102, 2, "", 1.0)
+    s += f8("CELAS2", 201, 1000.0, 1, 1, "", "", 0.05) + f8("CELAS1", 202, 7, 1, 1, 2, 1) + f8("PELAS", 7, 500.0, 0.02)
+    s += "ENDDATA\n"
+    p = tmp_path / "springs.bdf"
+    p.write_text(s)
+    r = read_bdf(p)
+    assert r.conventions["loss_factors"] == pytest.approx({"CELAS2": 0.05, "PELAS 7": 0.02})
+    m = r.model
+    _, D = damping_matrices(m)
+    K = m.stiffness()
+    # D = 0.05 K_CELAS2 + 0.02 K_PELAS: ground spring on grid 1, T1 (1000) and the spring between 1 and 2 (500)
+    lab = m.dofmap.free_labels()
+    a = int(np.flatnonzero((lab[:, 0] == 1) & (lab[:, 1] == 0))[0])
+    b = int(np.flatnonzero((lab[:, 0] == 2) & (lab[:, 1] == 0))[0])
+    assert K[a, a] == pytest.approx(1500.0) and D[a, a] == pytest.approx(0.05 * 1000 + 0.02 * 500)
+    assert D[a, b] == pytest.approx(-0.02 * 500) and D[b, b] == pytest.approx(0.02 * 500)
+    again = read_bdf(write_bdf_updated(tmp_path / "u.bdf", r, {"eta_CELAS2": 0.08, "eta_PELAS 7": 0.01}))
+    assert again.conventions["loss_factors"] == pytest.approx({"CELAS2": 0.08, "PELAS 7": 0.01})
+
+
+def test_conrod_material_ge_is_read_and_written_back_on_a_copy_of_a_shared_material(tmp_path):
+    from recalage.io.bdf_write import write_bdf_updated
+
+    s = "SOL 108\nCEND\nBEGIN BULK\n"
+    for i in range(4):
+        s += f8("GRID", i + 1, "", float(i), 0.0, 0.0, "", 23456)
+    s += f8("CONROD", 11, 1, 2, 1, "1.-4", "1.-8") + f8("CONROD", 12, 2, 3, 1, "1.-4", "1.-8")
+    s += f8("CONROD", 13, 3, 4, 1, "1.-4", "1.-8")
+    s += f8("MAT1", 1, "7.+10", "", 0.3, 2700.0, "", "", 0.03) + f8("SPC1", 1, 1, 1) + "ENDDATA\n"
+    p = tmp_path / "rods.bdf"
+    p.write_text(s)
+    r = read_bdf(p, substructures={"a": [11, 12], "b": [13]})
+    assert r.conventions["loss_factors"] == pytest.approx({"a": 0.03, "b": 0.03})
+    again = read_bdf(write_bdf_updated(tmp_path / "u.bdf", r, {"eta_b": 0.07}), substructures={"a": [11, 12], "b": [13]})
+    assert again.conventions["loss_factors"] == pytest.approx({"a": 0.03, "b": 0.07})  # MAT1 1 kept for a, a copy for b
