@@ -130,6 +130,7 @@ def test_no_damping_in_the_deck_changes_nothing_and_w3_w4_are_reported_as_not_ap
     ("-0.01", r"b\.bdf, line \d+: MAT1 1: GE = -0.01 must be a finite number >= 0"),
     ("nan", r"b\.bdf, line \d+: MAT1 1: GE = nan must be a finite number"),
     ("abc", r"b\.bdf, line \d+: MAT1: ge = 'ABC' .* must be a float"),
+    ("1.+300", r"b\.bdf, line \d+: MAT1 1: GE = 1e\+300 is not a structural damping coefficient \(expected 0 <= GE < 10"),
 ])
 def test_bad_ge_values_name_the_card_file_and_line(tmp_path, ge, match):
     with pytest.raises(InputError, match=match) as exc:
@@ -141,6 +142,7 @@ def test_bad_ge_values_name_the_card_file_and_line(tmp_path, ge, match):
     ("-1.", r"b\.bdf, line 4: PARAM G = -1 must be a finite number >= 0"),
     ("nan", r"b\.bdf, line 4: PARAM G = nan must be a finite number"),
     ("x", r"b\.bdf, line 4: PARAM: value = 'X'"),
+    ("12.", r"b\.bdf, line 4: PARAM G = 12 is not a structural damping coefficient"),
 ])
 def test_bad_param_g_names_the_line(tmp_path, g, match):
     with pytest.raises(InputError, match=match):

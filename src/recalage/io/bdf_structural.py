@@ -40,6 +40,9 @@ log = logging.getLogger(__name__)
 DAMPING_PARAMS = ("G", "W3", "W4")
 _MID_PROPERTIES = ("PBAR", "PBARL", "PBEAM", "PBEAML", "PROD")
 _NO_STIFFNESS = ("CDAMP1", "CDAMP2", "CVISC", "CONM2")
+#: G and GE at or above this are refused (a hysteretic loss factor of 10 already dissipates 10 x the peak
+#: strain energy per radian; 1e300 would make every FRF non-finite)
+MAX_LOSS_FACTOR = 10.0
 
 
 def _number(value, what: str, source: str, *, positive: bool = False) -> float:
@@ -51,6 +54,9 @@ def _number(value, what: str, source: str, *, positive: bool = False) -> float:
     if not math.isfinite(v) or v < 0 or (positive and v == 0):
         raise InputError(f"{what} = {v:g} must be a finite number {'> 0' if positive else '>= 0'} "
                          "(structural damping coefficient)", source=source)
+    if what.endswith(("GE", " G")) and v >= MAX_LOSS_FACTOR:
+        raise InputError(f"{what} = {v:g} is not a structural damping coefficient (expected 0 <= GE < "
+                         f"{MAX_LOSS_FACTOR:g}; typical values 0.001-0.1)", source=source)
     return v
 
 
