@@ -434,3 +434,35 @@ def test_sparse_npz_index_arrays_that_are_not_integers_are_refused(tmp_path, key
     np.savez(tmp_path / "coo.npz", row=c.row.astype(float), col=c.col.astype(float), data=c.data,
              shape=np.array(c.shape, float))
     assert abs(read_matrix(tmp_path / "coo.npz") - a).max() == 0
+
+
+@pytest.mark.parametrize("old, new, match", [
+    # campaign uff-1:3836 / uff-1:8236 at dbb2675: a coordinate-system number or type of ~1e300 was printed
+    # in full (some 300 digits) in the message
+    ("         1         0         0         8         1", "         1         0    -1e300         8         1",
+     r"coordinate system -1000+\.\.\. is not defined"),
+    ("         1         0         0         8         1", "         1     1e300         0         8         1",
+     r"coordinate system 1 has an unknown type 1000+\.\.\.$"),
+])
+def test_a_huge_coordinate_system_number_is_cut_in_the_message(tmp_path, old, new, match):
+    from recalage.io.uff import read_uff
+
+    name = "TestLab_161_164_18_15_82.uff"
+    text = (UFF / name).read_text(encoding="latin-1")
+    assert old in text
+    p = tmp_path / name
+    p.write_text(text.replace(old, new, 1), encoding="latin-1")
+    with pytest.raises(InputError, match=match) as exc:
+        read_uff(p)
+    assert len(str(exc.value)) - len(str(p)) < 100, str(exc.value)
+
+
+def test_a_huge_sensor_direction_is_normalised_without_overflow():
+    # campaign study-bdf:3355 / 9905 at dbb2675: a direction of ~1e200 overflowed its norm to inf, the
+    # direction became 0 and the channel was reported "component  is constrained" (an empty name)
+    from recalage.measurement.modal_data import Sensors
+
+    s = Sensors(np.array(["a", "b"]), np.array([1, 2]), np.array([[1e200, 1e200, 0.0], [0.0, 0.0, -3e-200]]))
+    assert np.allclose(s.directions, [[2 ** -0.5, 2 ** -0.5, 0.0], [0.0, 0.0, -1.0]], rtol=0, atol=1e-15)
+    with pytest.raises(InputError, match="sensor 'b' has a zero direction vector"):
+        Sensors(np.array(["a", "b"]), np.array([1, 2]), np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]))

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, shown
 from .uff_text import FUSED_PART, Block, bad_token, needs_repair, repair, split_blocks
 
 log = logging.getLogger(__name__)
@@ -424,7 +424,7 @@ def coordinate_systems(datasets: list[dict], source: str) -> dict[int, Coordinat
         if num in out:
             return out[num]
         if num not in raw or depth > 20:
-            raise InputError(f"coordinate system {num} is not defined (or defined circularly)", source=source)
+            raise InputError(f"coordinate system {shown(num, 16)} is not defined (or defined circularly)", source=source)
         kind, cs_type, ref, o, a, b = raw[num]
         if not np.all(np.isfinite(np.asarray(o, float))) or not np.all(np.isfinite(np.asarray(a, float))):
             raise InputError(f"coordinate system {num} has non-finite values", source=source)
@@ -441,7 +441,7 @@ def coordinate_systems(datasets: list[dict], source: str) -> dict[int, Coordinat
         else:
             og, axes = np.asarray(o, float), np.asarray(a, float)
         if cs_type not in (0, 1, 2):
-            raise InputError(f"coordinate system {num} has an unknown type {cs_type}", source=source)
+            raise InputError(f"coordinate system {shown(num, 16)} has an unknown type {shown(cs_type, 16)}", source=source)
         out[num] = CoordinateSystem(num, cs_type, og, axes)
         return out[num]
 

@@ -53,9 +53,11 @@ class Sensors:
         m = check_array("sensors.labels", lab, (None,)).shape[0]
         nodes = check_array("sensors.nodes", self.nodes, (m,), "iu")
         d = check_array("sensors.directions", self.directions, (m, 3), "fiu").astype(float)
+        big = np.max(np.abs(d), axis=1) if m else np.zeros(0)
+        if np.any(big == 0):
+            raise InputError(f"sensor '{lab[np.argmin(big)]}' has a zero direction vector")
+        d = d / big[:, None]  # scaled first: a direction of 1e200 would overflow its norm to inf
         norm = np.linalg.norm(d, axis=1)
-        if np.any(norm == 0):
-            raise InputError(f"sensor '{lab[np.argmin(norm)]}' has a zero direction vector")
         rot = np.zeros(m, bool) if self.rotational is None else np.asarray(self.rotational, bool)
         if rot.shape != (m,):
             raise InputError(f"array 'sensors.rotational' has shape {rot.shape}, expected ({m},)")
