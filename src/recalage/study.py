@@ -323,87 +323,97 @@ def _apply_parameter_overrides(ctx, model, entries):
         raise ctx.err(str(exc)) from None
 
 
+def _bdf_model(ctx: _Ctx, m: dict, params: list | None):
+    """The BdfResult of a Nastran deck (``model.path``, substructures, SPC set, mass, dampers)."""
+    if "path" not in m:
+        raise ctx.err("model.path is required for source = 'bdf'")
+    from .io.bdf import read_bdf
+
+    subs = m.get("substructures")
+    if subs is not None:
+        for k, v in subs.items():
+            if not isinstance(v, list) or not all(isinstance(x, int) for x in v):
+                raise ctx.err(f"model.substructures.{k} must be an array of element ids")
+    dampers = _choice(ctx, m.get("dampers", "factors"), ("factors", "fixed", "none"), "model.dampers")
+    return read_bdf(ctx.resolve(m["path"], "model.path"), substructures=subs, spc_id=m.get("spc_id"),
+                    mass=m.get("mass"), parameters=_parameter_specs(ctx, params) if params else None,
+                    dampers=dampers)
+
+
+def _matrices_model(ctx: _Ctx, m: dict, params: list | None):
+    """The model of matrix files (``model.k``, ``model.m``, optional ``k0``/``m0``, C and D, DOF labels);
+    an error about a matrix names its file."""
+    if "k" not in m or "m" not in m and "m0" not in m:
+        raise ctx.err("model.k and model.m are required for source = 'matrices'")
+    from .model.from_matrices import model_from_matrices
+    from .io.matrices import read_dof_labels, read_matrix
+
+    sources = {}  # matrix label (as model_from_matrices names it) -> its file, for the error messages
+
+    def mat(v, key, label):
+        p = str(v)
+        var = None
+        if ":" in p and not _exists(ctx.dir / p) and not _exists(Path(p)):
+            p, var = p.rsplit(":", 1)
+        path = ctx.resolve(p, key)
+        sources[label] = str(path) + (f":{var}" if var else "")
+        return read_matrix((path, var))
+
+    def pieces(key):  # model.m/c/d: one file (whole) or a table substructure -> file
+        v, fam = m[key], key.upper()
+        return {s: mat(x, f"model.{key}.{s}", f"{fam} {s}") for s, x in v.items()} if isinstance(v, dict) else \
+            mat(v, f"model.{key}", fam)
+
+    def whole(key):
+        return mat(m[key], f"model.{key}", key.upper()) if key in m else None
+
+    kk = m["k"] if isinstance(m["k"], dict) else {"all": m["k"]}
+    kp = {s: mat(v, f"model.k.{s}", f"K {s}") for s, v in kk.items()}
+    mp = pieces("m") if "m" in m else None
+    n = next(iter(kp.values())).shape[0]
+    lab = None if "dof_labels" not in m else read_dof_labels(ctx.resolve(m["dof_labels"], "model.dof_labels"), n)
+    try:
+        return model_from_matrices(kp, mp, dof_labels=lab, k0=whole("k0"), m0=whole("m0"),
+                                   parameters=_parameter_specs(ctx, params) if params else None,
+                                   name=Path(ctx.path).stem, c_pieces=pieces("c") if "c" in m else None,
+                                   d_pieces=pieces("d") if "d" in m else None, c0=whole("c0"), d0=whole("d0"),
+                                   sources=sources)
+    except InputError as exc:
+        raise exc if exc.source else ctx.err(f"[model]: {exc}") from None
+
+
+def _example_model(ctx: _Ctx, m: dict, params: list | None):
+    """A bundled example (``model.example``), its parameters restricted or re-bounded by [[parameters]]."""
+    from .examples.registry import load_example
+
+    if "example" not in m:
+        raise ctx.err("model.example is required for source = 'example'")
+    try:
+        example = load_example(m["example"])
+    except InputError as exc:
+        raise ctx.err(f"model.example: {exc}") from None
+    model = example.model
+    if params:
+        model = _apply_parameter_overrides(ctx, model, params)
+    return model, example
+
+
 def _load_model(ctx: _Ctx, m: dict, params: list | None):
+    """(model, BdfResult or None, example or None, length unit) of the [model] table."""
     _check_table(ctx, m, SCHEMA["model"], "model")
     src = _choice(ctx, m.get("source", "bdf" if "path" in m else "example" if "example" in m else None),
                   ("bdf", "matrices", "example"), "model.source")
     _check_applies(ctx, m, "model", src)
     bdf = example = None
     if src == "bdf":
-        if "path" not in m:
-            raise ctx.err("model.path is required for source = 'bdf'")
-        from .io.bdf import read_bdf
-
-        subs = m.get("substructures")
-        if subs is not None:
-            for k, v in subs.items():
-                if not isinstance(v, list) or not all(isinstance(x, int) for x in v):
-                    raise ctx.err(f"model.substructures.{k} must be an array of element ids")
-        dampers = _choice(ctx, m.get("dampers", "factors"), ("factors", "fixed", "none"), "model.dampers")
-        bdf = read_bdf(ctx.resolve(m["path"], "model.path"), substructures=subs, spc_id=m.get("spc_id"),
-                       mass=m.get("mass"), parameters=_parameter_specs(ctx, params) if params else None,
-                       dampers=dampers)
+        bdf = _bdf_model(ctx, m, params)
         model = bdf.model
     elif src == "matrices":
-        if "k" not in m or "m" not in m and "m0" not in m:
-            raise ctx.err("model.k and model.m are required for source = 'matrices'")
-        from .model.from_matrices import model_from_matrices
-        from .io.matrices import read_dof_labels, read_matrix
-
-        sources = {}  # matrix label (as model_from_matrices names it) -> its file, for the error messages
-
-        def mat(v, key, label=None):
-            p = str(v)
-            var = None
-            if ":" in p and not _exists(ctx.dir / p) and not _exists(Path(p)):
-                p, var = p.rsplit(":", 1)
-            path = ctx.resolve(p, key)
-            if label:
-                sources[label] = str(path) + (f":{var}" if var else "")
-            return read_matrix((path, var))
-
-        kk = m["k"] if isinstance(m["k"], dict) else {"all": m["k"]}
-        kp = {s: mat(v, f"model.k.{s}", f"K {s}") for s, v in kk.items()}
-        mp = None
-        if "m" in m:
-            mp = {s: mat(v, f"model.m.{s}", f"M {s}") for s, v in m["m"].items()} if isinstance(m["m"], dict) \
-                else mat(m["m"], "model.m", "M")
-        n = next(iter(kp.values())).shape[0]
-        lab = None if "dof_labels" not in m else read_dof_labels(ctx.resolve(m["dof_labels"], "model.dof_labels"), n)
-        def damping(key):  # model.c / model.d: one file (whole) or a table substructure -> file
-            if key not in m:
-                return None
-            v = m[key]
-            fam = key.upper()
-            return {s: mat(x, f"model.{key}.{s}", f"{fam} {s}") for s, x in v.items()} if isinstance(v, dict) \
-                else mat(v, f"model.{key}", fam)
-
-        try:
-            model = model_from_matrices(kp, mp, dof_labels=lab,
-                                        k0=mat(m["k0"], "model.k0", "K0") if "k0" in m else None,
-                                        m0=mat(m["m0"], "model.m0", "M0") if "m0" in m else None,
-                                        parameters=_parameter_specs(ctx, params) if params else None,
-                                        name=Path(ctx.path).stem, c_pieces=damping("c"), d_pieces=damping("d"),
-                                        c0=mat(m["c0"], "model.c0", "C0") if "c0" in m else None,
-                                        d0=mat(m["d0"], "model.d0", "D0") if "d0" in m else None,
-                                        sources=sources)
-        except InputError as exc:
-            raise exc if exc.source else ctx.err(f"[model]: {exc}") from None
+        model = _matrices_model(ctx, m, params)
     else:
-        from .examples.registry import load_example
-
-        if "example" not in m:
-            raise ctx.err("model.example is required for source = 'example'")
-        try:
-            example = load_example(m["example"])
-        except InputError as exc:
-            raise ctx.err(f"model.example: {exc}") from None
-        model = example.model
-        if params:
-            model = _apply_parameter_overrides(ctx, model, params)
+        model, example = _example_model(ctx, m, params)
     unit = _choice(ctx, m.get("length_unit", "m"), tuple(LENGTH_UNITS), "model.length_unit")
     return model, bdf, example, unit
-
 
 
 def _csv_sensors(ctx, t: dict, model, what: str):
@@ -557,111 +567,291 @@ def _npz_test(p: Path, model) -> tuple[np.ndarray, np.ndarray, Sensors, np.ndarr
     return freqs, shapes, sensors, (std, zeta)
 
 
-def _frf_test(ctx: _Ctx, t: dict, sens: dict, src: str, model, bdf, example, strict: bool, unit: str,
-              fscale: float):
-    """FRFData when the test holds FRFs (a UFF with datasets 58, an FRF npz, a csv with ``test.frf``,
-    an FRF example), otherwise None (modes: read by :func:`_load_test`)."""
-    import dataclasses as dc
+@dataclass(frozen=True)
+class _TestArgs:
+    """What the readers of a ``[test]`` table share: the tables, the source, the model, the units.
 
+    ``strict`` is the UFF reader's choice, ``unit`` the test's length unit (the model's), ``fscale``
+    turns the test's frequencies into Hz and ``quantity`` is ``test.quantity`` for modes (default
+    displacement; an FRF reader takes ``t.get("quantity")``).
+    """
+
+    t: dict
+    sens: dict
+    src: str
+    model: Any
+    bdf: Any
+    example: Any
+    strict: bool
+    unit: str
+    fscale: float
+    quantity: str
+
+
+def _in_displacement_axes(bdf, s: Sensors) -> Sensors:
+    """Sensors whose directions are given in basic axes, in their grids' displacement axes (CD)."""
+    if bdf is None:
+        return s
+    fr = bdf.node_frames[bdf.model.dofmap.node_index(s.nodes)]
+    return s if np.allclose(fr, np.eye(3)) else dataclasses.replace(s, directions=np.einsum("nji,nj->ni", fr,
+                                                                                              s.directions))
+
+
+def _check_uff_units(ctx: _Ctx, content, unit: str) -> None:
+    """The UFF file's dataset 164 length unit (when given) must be the study's."""
+    if content.units is not None and content.units.get("length"):
+        f = float(content.units["length"])
+        if abs(f / LENGTH_UNITS[unit] - 1) > 1e-6:
+            raise ctx.err(f"units do not match: the test file's dataset 164 gives lengths in units of {f:g} m, "
+                          f"but test.length_unit = '{unit}'")
+
+
+def _node_map(ctx: _Ctx, sens: dict) -> dict[int, int]:
+    """``sensors.node_map``: test node id -> FE node id."""
+    node_map = {}
+    for k, v in sens.get("node_map", {}).items():
+        try:
+            node_map[int(k)] = int(v)
+        except (TypeError, ValueError):
+            raise ctx.err(f"sensors.node_map: '{k}' = {v!r} must map a test node id to an FE node id") from None
+    return node_map
+
+
+def _mapping(ctx: _Ctx, sens: dict) -> str:
+    """``sensors.mapping`` (``"id"`` or ``"nearest"``), its ``tolerance`` checked positive."""
+    mapping = _choice(ctx, sens.get("mapping", "id"), ("id", "nearest"), "sensors.mapping")
+    if "tolerance" in sens and not sens["tolerance"] > 0:
+        raise ctx.err(f"sensors.tolerance = {sens['tolerance']} must be a positive distance")
+    return mapping
+
+
+# ----------------------------------------------------------------------------- FRF tests
+def _example_frf(ctx: _Ctx, a: _TestArgs):
+    """The FRFs of an FRF example (every measured line), None for a modal example."""
     from .measurement.frf_data import FRFData
-    from .io.frf_files import read_frf_csv, read_frf_npz
 
-    quantity = t.get("quantity")
-    if src == "example":
-        if example is None or not isinstance(example.data, FRFData):
-            return None
-        if quantity is not None and quantity != example.data.quantity:
-            raise ctx.err(f"test.quantity = '{quantity}' but the example's FRFs are {example.data.quantity} per force")
-        # every measured line: [frequencies] (default "auto") selects the example's own lines again
-        return example.measured if example.measured is not None else example.data
-    if src == "uff":
-        if "path" not in t:
-            raise ctx.err("test.path is required for source = 'uff'")
-        content = ctx.uff(ctx.resolve(t["path"], "test.path"), bool(strict))
-        has_frf = any(f.func_type == 4 for f in content.functions)
-        kind = _choice(ctx, t["data"], ("modes", "frf"), "test.data") if "data" in t else None
-        if kind is None and has_frf and content.modes:
-            raise ctx.err(f"the test file holds modes (dataset 55) and FRFs (dataset 58): set test.data = \"modes\" "
-                          "or \"frf\"")
-        if kind == "frf" and not has_frf:
-            raise ctx.err("test.data = \"frf\" but the test file has no FRF (dataset 58 of function type 4)")
-        if kind == "modes" or not has_frf:
-            return None
-        if sens.get("channels"):
-            raise ctx.err("sensors.channels applies to modes; an FRF file names its channels (response node and "
-                          "direction of each dataset 58)")
-        if content.units is not None and content.units.get("length"):
-            f = float(content.units["length"])
-            if abs(f / LENGTH_UNITS[unit] - 1) > 1e-6:
-                raise ctx.err(f"units do not match: the test file's dataset 164 gives lengths in units of {f:g} m, "
-                              f"but test.length_unit = '{unit}'")
-        node_map = {}
-        for k, v in sens.get("node_map", {}).items():
-            try:
-                node_map[int(k)] = int(v)
-            except (TypeError, ValueError):
-                raise ctx.err(f"sensors.node_map: '{k}' = {v!r} must map a test node id to an FE node id") from None
-        mapping = _choice(ctx, sens.get("mapping", "id"), ("id", "nearest"), "sensors.mapping")
-        if "tolerance" in sens and not sens["tolerance"] > 0:
-            raise ctx.err(f"sensors.tolerance = {sens['tolerance']} must be a positive distance")
-        geometry = ctx.uff(ctx.resolve(t["geometry"], "test.geometry"), bool(strict)) if "geometry" in t else None
-        from .io.uff_frf import frf_data_from_uff
-
-        try:
-            return frf_data_from_uff(content, bdf if bdf is not None else model, mapping=mapping,
-                                     tolerance=sens.get("tolerance"), node_map=node_map or None, geometry=geometry,
-                                     quantity=quantity)
-        except InputError as exc:
-            raise InputError(f"{exc} (study {ctx.path.name}, [test]/[sensors])") from None
-    if src == "npz":
-        if "path" not in t:
-            raise ctx.err("test.path is required for source = 'npz'")
-        p = ctx.resolve(t["path"], "test.path")
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                names = set(z.files)
-        except Exception as exc:  # noqa: BLE001 - read again (and reported) by the modal reader
-            raise InputError(f"cannot read: {exc}", source=str(p)) from None
-        if not names & {"frf", "frf_magnitude", "frf_phase_deg"}:
-            return None
-        data = read_frf_npz(p, model, quantity=quantity)
-    elif src == "csv":
-        if "frf" not in t:
-            for k in ("excitations", "estimator"):
-                if k in t:
-                    raise ctx.err(f"key 'test.{k}' applies to FRF tests only (test.frf = \"file.csv\")")
-            return None
-        for k in ("frequencies", "shapes"):
-            if k in t:
-                raise ctx.err(f"test.{k} is for modes; an FRF csv (test.frf) carries its own frequency lines")
-        if "excitations" not in t:
-            raise ctx.err("an FRF csv needs test.excitations (a file: 'label, node, direction' per force point)")
-        sensors = _csv_sensors(ctx, t, model, "the FRF csv")
-        excitations = _read_sensor_table(ctx, ctx.resolve(t["excitations"], "test.excitations"))
-        est = _choice(ctx, t.get("estimator", "unknown"), ("H1", "H2", "Hv", "unknown"), "test.estimator")
-        data = read_frf_csv(ctx.resolve(t["frf"], "test.frf"), sensors, excitations,
-                            quantity=quantity or "displacement", estimator=est)
-    else:
+    example, quantity = a.example, a.t.get("quantity")
+    if example is None or not isinstance(example.data, FRFData):
         return None
-    if fscale != 1.0:
-        data = dc.replace(data, frequencies_hz=data.frequencies_hz * fscale)
-    if bdf is not None:  # directions given in basic axes -> the grids' displacement axes
-        def to_cd(s):
-            fr = bdf.node_frames[bdf.model.dofmap.node_index(s.nodes)]
-            return s if np.allclose(fr, np.eye(3)) else dc.replace(s, directions=np.einsum("nji,nj->ni", fr,
-                                                                                             s.directions))
-        data = dc.replace(data, sensors=to_cd(data.sensors), excitations=to_cd(data.excitations))
+    if quantity is not None and quantity != example.data.quantity:
+        raise ctx.err(f"test.quantity = '{quantity}' but the example's FRFs are {example.data.quantity} per force")
+    # every measured line: [frequencies] (default "auto") selects the example's own lines again
+    return example.measured if example.measured is not None else example.data
+
+
+def _uff_holds_frf(ctx: _Ctx, t: dict, content) -> bool:
+    """Whether the FRFs (datasets 58) of a UFF file are the test (``test.data`` when it has modes too)."""
+    has_frf = any(f.func_type == 4 for f in content.functions)
+    kind = _choice(ctx, t["data"], ("modes", "frf"), "test.data") if "data" in t else None
+    if kind is None and has_frf and content.modes:
+        raise ctx.err(f"the test file holds modes (dataset 55) and FRFs (dataset 58): set test.data = \"modes\" "
+                      "or \"frf\"")
+    if kind == "frf" and not has_frf:
+        raise ctx.err("test.data = \"frf\" but the test file has no FRF (dataset 58 of function type 4)")
+    return not (kind == "modes" or not has_frf)
+
+
+def _uff_frf(ctx: _Ctx, a: _TestArgs):
+    """The FRFs (datasets 58) of a UFF test mapped onto the model, None when the file's test is modes."""
+    t, sens = a.t, a.sens
+    if "path" not in t:
+        raise ctx.err("test.path is required for source = 'uff'")
+    content = ctx.uff(ctx.resolve(t["path"], "test.path"), bool(a.strict))
+    if not _uff_holds_frf(ctx, t, content):
+        return None
+    if sens.get("channels"):
+        raise ctx.err("sensors.channels applies to modes; an FRF file names its channels (response node and "
+                      "direction of each dataset 58)")
+    _check_uff_units(ctx, content, a.unit)
+    node_map = _node_map(ctx, sens)
+    mapping = _mapping(ctx, sens)
+    geometry = ctx.uff(ctx.resolve(t["geometry"], "test.geometry"), bool(a.strict)) if "geometry" in t else None
+    from .io.uff_frf import frf_data_from_uff
+
+    try:
+        return frf_data_from_uff(content, a.bdf if a.bdf is not None else a.model, mapping=mapping,
+                                 tolerance=sens.get("tolerance"), node_map=node_map or None, geometry=geometry,
+                                 quantity=t.get("quantity"))
+    except InputError as exc:
+        raise InputError(f"{exc} (study {ctx.path.name}, [test]/[sensors])") from None
+
+
+def _npz_frf(ctx: _Ctx, a: _TestArgs):
+    """The FRFs of an FRF npz (arrays ``frf`` or ``frf_magnitude``/``frf_phase_deg``), else None."""
+    from .io.frf_files import read_frf_npz
+
+    if "path" not in a.t:
+        raise ctx.err("test.path is required for source = 'npz'")
+    p = ctx.resolve(a.t["path"], "test.path")
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            names = set(z.files)
+    except Exception as exc:  # noqa: BLE001 - read again (and reported) by the modal reader
+        raise InputError(f"cannot read: {exc}", source=str(p)) from None
+    if not names & {"frf", "frf_magnitude", "frf_phase_deg"}:
+        return None
+    return read_frf_npz(p, a.model, quantity=a.t.get("quantity"))
+
+
+def _csv_frf(ctx: _Ctx, a: _TestArgs):
+    """The FRFs of a long csv (``test.frf``, with ``test.excitations``), None without ``test.frf``."""
+    from .io.frf_files import read_frf_csv
+
+    t = a.t
+    if "frf" not in t:
+        for k in ("excitations", "estimator"):
+            if k in t:
+                raise ctx.err(f"key 'test.{k}' applies to FRF tests only (test.frf = \"file.csv\")")
+        return None
+    for k in ("frequencies", "shapes"):
+        if k in t:
+            raise ctx.err(f"test.{k} is for modes; an FRF csv (test.frf) carries its own frequency lines")
+    if "excitations" not in t:
+        raise ctx.err("an FRF csv needs test.excitations (a file: 'label, node, direction' per force point)")
+    sensors = _csv_sensors(ctx, t, a.model, "the FRF csv")
+    excitations = _read_sensor_table(ctx, ctx.resolve(t["excitations"], "test.excitations"))
+    est = _choice(ctx, t.get("estimator", "unknown"), ("H1", "H2", "Hv", "unknown"), "test.estimator")
+    return read_frf_csv(ctx.resolve(t["frf"], "test.frf"), sensors, excitations,
+                        quantity=t.get("quantity") or "displacement", estimator=est)
+
+
+def _frf_in_model_axes(ctx: _Ctx, a: _TestArgs, data):
+    """FRFs read from a file: frequencies in Hz, channels and forces in the grids' axes, no duplicate."""
     from .io.sensor_map import check_duplicates
 
+    if a.fscale != 1.0:
+        data = dataclasses.replace(data, frequencies_hz=data.frequencies_hz * a.fscale)
+    if a.bdf is not None:  # directions given in basic axes -> the grids' displacement axes
+        data = dataclasses.replace(data, sensors=_in_displacement_axes(a.bdf, data.sensors),
+                                   excitations=_in_displacement_axes(a.bdf, data.excitations))
     for s in (data.sensors, data.excitations):
         check_duplicates(s.nodes, s.directions, s.rotational, s.labels, str(ctx.path))
     return data
 
 
-def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: str,
-               strict: bool | None = None, drop_unobservable: bool | None = None) -> ModalData:
-    from .io.matrices import read_array, read_modal_arrays, sensors_from_dofs
+_FRF_READERS = {"example": _example_frf, "uff": _uff_frf, "npz": _npz_frf, "csv": _csv_frf}
 
+
+def _frf_test(ctx: _Ctx, a: _TestArgs):
+    """FRFData when the test holds FRFs (a UFF with datasets 58, an FRF npz, a csv with ``test.frf``,
+    an FRF example), otherwise None (modes: read by :func:`_modal_test`)."""
+    data = _FRF_READERS[a.src](ctx, a)
+    if data is None or a.src in ("example", "uff"):  # the example's as it is; the UFF mapped by its reader
+        return data
+    return _frf_in_model_axes(ctx, a, data)
+
+
+# ----------------------------------------------------------------------------- modal tests
+def _example_modes(ctx: _Ctx, a: _TestArgs) -> ModalData:
+    if a.example is None or a.example.data is None:
+        raise ctx.err("test.source = 'example' needs model.source = 'example' with test data")
+    data = a.example.data
+    if "quantity" in a.t and a.t["quantity"] != data.quantity:
+        raise ctx.err(f"test.quantity = '{a.t['quantity']}' but the example's modes are in {data.quantity}")
+    return data
+
+
+def _uff_modes(ctx: _Ctx, a: _TestArgs) -> ModalData:
+    """The modes (datasets 55) of a UFF test mapped onto the model (:func:`modal_data_from_uff`)."""
+    from .io.sensor_map import modal_data_from_uff
+    from .io.uff import read_uff
+
+    t, sens = a.t, a.sens
+    if "path" not in t:
+        raise ctx.err("test.path is required for source = 'uff'")
+    content = ctx.uff(ctx.resolve(t["path"], "test.path"), a.strict)
+    _check_uff_units(ctx, content, a.unit)
+    node_map = _node_map(ctx, sens)
+    channels = None
+    if sens.get("channels"):
+        channels = [(c["node"], c["direction"]) + ((c["label"],) if "label" in c else ()) for c in sens["channels"]]
+    geometry = read_uff(ctx.resolve(t["geometry"], "test.geometry"), strict=a.strict) if "geometry" in t else None
+    mapping = _mapping(ctx, sens)
+    try:
+        data = modal_data_from_uff(content, a.bdf if a.bdf is not None else a.model, mapping=mapping,
+                                   tolerance=sens.get("tolerance"), node_map=node_map or None, channels=channels,
+                                   geometry=geometry, rotations=bool(sens.get("rotations", False)))
+    except InputError as exc:
+        raise InputError(f"{exc} (study {ctx.path.name}, [sensors])") from None
+    if a.fscale != 1.0:
+        data = dataclasses.replace(data, frequencies_hz=data.frequencies_hz * a.fscale)
+    if "quantity" in t and t["quantity"] != data.quantity:
+        raise ctx.err(f"test.quantity = '{t['quantity']}' but the file's modes are in {data.quantity}")
+    return data
+
+
+def _csv_modes(ctx: _Ctx, t: dict, model):
+    """(frequencies, shapes file, sensors) of a csv test (``test.frequencies``, ``test.shapes``)."""
+    from .io.matrices import read_array
+
+    for k in ("frequencies", "shapes"):
+        if k not in t:
+            raise ctx.err(f"test.{k} is required for source = 'csv'")
+    freqs = _number_list(ctx, t["frequencies"], "test.frequencies") if isinstance(t["frequencies"], list) \
+        else read_array(ctx.resolve(t["frequencies"], "test.frequencies"))
+    shapes = ctx.resolve(t["shapes"], "test.shapes")
+    sensors = _csv_sensors(ctx, t, model, "the csv test")
+    if np.asarray(freqs).dtype.kind not in "fiu":
+        raise ctx.err(f"test.frequencies must be real numbers [Hz], got {np.asarray(freqs).dtype}")
+    return freqs, shapes, sensors
+
+
+def _with_readings(data: ModalData, zeta, std, data_src) -> ModalData:
+    """Modes with the damping ratios (one per mode) and reading std (as the shapes) of a test npz."""
+    if zeta is not None:  # identified damping ratios, one per mode
+        try:
+            data = dataclasses.replace(data, damping_ratios=zeta)
+        except InputError as exc:
+            raise InputError(f"array 'damping_ratios': {exc}", source=str(data_src)) from None
+    if std is not None:  # the standard deviation of each reading, as the shapes
+        try:
+            data = dataclasses.replace(data, std=np.abs(np.asarray(std, dtype=float)).reshape(
+                data.shapes.shape) if np.size(std) == data.shapes.size else std)
+        except (InputError, ValueError, TypeError) as exc:
+            raise InputError(f"array 'std': {exc}", source=str(data_src)) from None
+    return data
+
+
+def _array_modes(ctx: _Ctx, a: _TestArgs) -> ModalData:
+    """The modes of a test npz or csv files, channels in the grids' axes, no duplicate channel."""
+    from .io.matrices import read_modal_arrays
+    from .io.sensor_map import check_duplicates
+
+    zeta = std = None
+    if a.src == "npz":
+        if "path" not in a.t:
+            raise ctx.err("test.path is required for source = 'npz'")
+        data_src = ctx.resolve(a.t["path"], "test.path")
+        freqs, shapes, sensors, (std, zeta) = _npz_test(data_src, a.model)
+    else:
+        freqs, shapes, sensors = _csv_modes(ctx, a.t, a.model)
+        data_src = shapes
+    freqs = np.asarray(freqs, dtype=float).reshape(-1) * a.fscale
+    try:
+        data = read_modal_arrays(freqs, shapes, sensors, quantity=a.quantity)
+    except InputError as exc:
+        raise exc if exc.source else InputError(str(exc), source=str(data_src)) from None
+    data = _with_readings(data, zeta, std, data_src)
+    cd = _in_displacement_axes(a.bdf, sensors)
+    if cd is not sensors:
+        data = dataclasses.replace(data, sensors=cd)
+    check_duplicates(data.sensors.nodes, data.sensors.directions, data.sensors.rotational,
+                     data.sensors.labels, str(ctx.path))
+    return data
+
+
+def _modal_test(ctx: _Ctx, a: _TestArgs) -> ModalData:
+    """The measured modes of a test (an example, a UFF, an npz, csv files)."""
+    if a.src == "example":
+        return _example_modes(ctx, a)
+    if a.src == "uff":
+        return _uff_modes(ctx, a)
+    return _array_modes(ctx, a)
+
+
+# ----------------------------------------------------------------------------- the [test] table
+def _test_source(ctx: _Ctx, t: dict, sens: dict) -> str:
+    """``test.source``, the [test] and [sensors] keys checked for it."""
     _check_table(ctx, t, SCHEMA["test"], "test")
     _check_table(ctx, sens, SCHEMA["sensors"], "sensors")
     src = _choice(ctx, t.get("source", "uff" if "path" in t else None), ("uff", "csv", "npz", "example"),
@@ -671,6 +861,11 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
     if src == "uff" and t.get("frequency_unit", "Hz") != "Hz":
         raise ctx.err(f"test.frequency_unit = '{t['frequency_unit']}' does not apply to a UFF test: dataset 55 "
                       "carries its frequencies in Hz; remove the key")
+    return src
+
+
+def _test_units(ctx: _Ctx, t: dict, model_unit: str) -> tuple[str, str, float]:
+    """(quantity, length unit, factor to Hz) of the test; its length unit must be the model's."""
     quantity = _choice(ctx, t.get("quantity", "displacement"), ("displacement", "velocity", "acceleration"),
                        "test.quantity")
     unit = _choice(ctx, t.get("length_unit", model_unit), tuple(LENGTH_UNITS), "test.length_unit")
@@ -678,7 +873,11 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
         raise ctx.err(f"units do not match: test.length_unit = '{unit}' but model.length_unit = '{model_unit}'; "
                       "convert one of them")
     funit = _choice(ctx, t.get("frequency_unit", "Hz"), FREQUENCY_UNITS, "test.frequency_unit")
-    fscale = 1.0 if funit == "Hz" else 1 / (2 * np.pi)
+    return quantity, unit, 1.0 if funit == "Hz" else 1 / (2 * np.pi)
+
+
+def _check_channels(ctx: _Ctx, sens: dict) -> None:
+    """Each ``sensors.channels`` entry is a table with a node and a direction."""
     for i, ch in enumerate(sens.get("channels", [])):
         if not isinstance(ch, dict):
             raise ctx.err(f"sensors.channels[{i + 1}] must be a table {{node = ..., direction = ...}}")
@@ -688,128 +887,68 @@ def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: 
         d = ch["direction"]
         if isinstance(d, list) and (len(d) != 3 or not all(_is_number(x) for x in d)):
             raise ctx.err(f"sensors.channels[{i + 1}].direction = {d!r} must be \"+X\" .. \"-Z\" or 3 numbers")
-    if "strict" in t and src != "uff":
-        raise ctx.err(f"test.strict applies to source = 'uff' only (test.source = '{src}')")
-    strict = bool(t.get("strict", False)) if strict is None else bool(strict)
-    frf = _frf_test(ctx, t, sens, src, model, bdf, example, strict, unit, fscale)
-    if frf is not None:
-        data = frf
-    elif src == "example":
-        if example is None or example.data is None:
-            raise ctx.err("test.source = 'example' needs model.source = 'example' with test data")
-        data = example.data
-        if "quantity" in t and t["quantity"] != data.quantity:
-            raise ctx.err(f"test.quantity = '{t['quantity']}' but the example's modes are in {data.quantity}")
-    elif src == "uff":
-        from .io.sensor_map import modal_data_from_uff
-        from .io.uff import read_uff
 
-        if "path" not in t:
-            raise ctx.err("test.path is required for source = 'uff'")
-        content = ctx.uff(ctx.resolve(t["path"], "test.path"), strict)
-        if content.units is not None and content.units.get("length"):
-            f = float(content.units["length"])
-            if abs(f / LENGTH_UNITS[unit] - 1) > 1e-6:
-                raise ctx.err(f"units do not match: the test file's dataset 164 gives lengths in units of {f:g} m, "
-                              f"but test.length_unit = '{unit}'")
-        node_map = {}
-        for k, v in sens.get("node_map", {}).items():
-            try:
-                node_map[int(k)] = int(v)
-            except (TypeError, ValueError):
-                raise ctx.err(f"sensors.node_map: '{k}' = {v!r} must map a test node id to an FE node id") from None
-        channels = None
-        if sens.get("channels"):
-            channels = [(c["node"], c["direction"]) + ((c["label"],) if "label" in c else ()) for c in sens["channels"]]
-        geometry = read_uff(ctx.resolve(t["geometry"], "test.geometry"), strict=strict) if "geometry" in t else None
-        mapping = _choice(ctx, sens.get("mapping", "id"), ("id", "nearest"), "sensors.mapping")
-        if "tolerance" in sens and not sens["tolerance"] > 0:
-            raise ctx.err(f"sensors.tolerance = {sens['tolerance']} must be a positive distance")
-        try:
-            data = modal_data_from_uff(content, bdf if bdf is not None else model, mapping=mapping,
-                                       tolerance=sens.get("tolerance"), node_map=node_map or None, channels=channels,
-                                       geometry=geometry, rotations=bool(sens.get("rotations", False)))
-        except InputError as exc:
-            raise InputError(f"{exc} (study {ctx.path.name}, [sensors])") from None
-        if fscale != 1.0:
-            data = dataclasses.replace(data, frequencies_hz=data.frequencies_hz * fscale)
-        if "quantity" in t and t["quantity"] != data.quantity:
-            raise ctx.err(f"test.quantity = '{t['quantity']}' but the file's modes are in {data.quantity}")
-    else:
-        if src == "npz":
-            if "path" not in t:
-                raise ctx.err("test.path is required for source = 'npz'")
-            data_src = ctx.resolve(t["path"], "test.path")
-            freqs, shapes, sensors, (npz_std, npz_zeta) = _npz_test(data_src, model)
-        else:
-            npz_std = npz_zeta = None
-            for k in ("frequencies", "shapes"):
-                if k not in t:
-                    raise ctx.err(f"test.{k} is required for source = 'csv'")
-            freqs = _number_list(ctx, t["frequencies"], "test.frequencies") if isinstance(t["frequencies"], list) \
-                else read_array(ctx.resolve(t["frequencies"], "test.frequencies"))
-            shapes = ctx.resolve(t["shapes"], "test.shapes")
-            data_src = shapes
-            sensors = _csv_sensors(ctx, t, model, "the csv test")
-            if np.asarray(freqs).dtype.kind not in "fiu":
-                raise ctx.err(f"test.frequencies must be real numbers [Hz], got {np.asarray(freqs).dtype}")
-        freqs = np.asarray(freqs, dtype=float).reshape(-1) * fscale
-        try:
-            data = read_modal_arrays(freqs, shapes, sensors, quantity=quantity)
-        except InputError as exc:
-            raise exc if exc.source else InputError(str(exc), source=str(data_src)) from None
-        if src == "npz" and npz_zeta is not None:  # identified damping ratios, one per mode
-            try:
-                data = dataclasses.replace(data, damping_ratios=npz_zeta)
-            except InputError as exc:
-                raise InputError(f"array 'damping_ratios': {exc}", source=str(data_src)) from None
-        if npz_std is not None:  # the standard deviation of each reading, as the shapes
-            try:
-                data = dataclasses.replace(data, std=np.abs(np.asarray(npz_std, dtype=float)).reshape(
-                    data.shapes.shape) if np.size(npz_std) == data.shapes.size else npz_std)
-            except (InputError, ValueError, TypeError) as exc:
-                raise InputError(f"array 'std': {exc}", source=str(data_src)) from None
-        if bdf is not None and not np.allclose(bdf.node_frames[bdf.model.dofmap.node_index(sensors.nodes)],
-                                               np.eye(3)):
-            fr = bdf.node_frames[bdf.model.dofmap.node_index(sensors.nodes)]
-            d = np.einsum("nji,nj->ni", fr, sensors.directions)
-            data = dataclasses.replace(data, sensors=dataclasses.replace(sensors, directions=d))
-        from .io.sensor_map import check_duplicates
 
-        check_duplicates(data.sensors.nodes, data.sensors.directions, data.sensors.rotational,
-                         data.sensors.labels, str(ctx.path))
+def _complex_modes(ctx: _Ctx, t: dict, data):
+    """``test.complex_modes``: keep the measured complex shapes, or their real modes."""
+    if "complex_modes" not in t:
+        return data
+    how = _choice(ctx, t["complex_modes"], ("keep", "real"), "test.complex_modes")
+    if hasattr(data, "n_excitations"):
+        raise ctx.err("test.complex_modes applies to modes, not to FRFs")
+    return data.realised() if how == "real" else data
+
+
+def _check_excitations(ctx: _Ctx, data, model) -> None:
+    """An FRF's forces must be on free DOFs of the model."""
     if hasattr(data, "n_excitations"):
         bad_exc = data.excitations.unobservable(model.dofmap)
         if bad_exc:
             label, why = bad_exc[0]
             raise ctx.err(f"[test]: excitation '{label}': {why}; an FRF needs its force on a free DOF of the model")
-    if "complex_modes" in t:
-        how = _choice(ctx, t["complex_modes"], ("keep", "real"), "test.complex_modes")
-        if hasattr(data, "n_excitations"):
-            raise ctx.err("test.complex_modes applies to modes, not to FRFs")
-        if how == "real":
-            data = data.realised()
+
+
+def _observable(ctx: _Ctx, sens: dict, data, model, drop_unobservable: bool | None):
+    """The data without ``sensors.exclude``; a channel on a DOF the model lacks or constrains is an
+    error, or dropped with a warning (``drop_unobservable``)."""
     if sens.get("exclude"):
         try:
             data = data.remove_sensors([str(x) for x in sens["exclude"]])
         except InputError as exc:
             raise ctx.err(f"sensors.exclude: {exc}") from None
-    # checks against the model: a channel on a DOF the model lacks or on a constrained DOF
     bad = data.sensors.unobservable(model.dofmap)
-    if bad:
-        drop = sens.get("drop_unobservable", False) if drop_unobservable is None else drop_unobservable
-        if not drop:
-            label, why = bad[0]
-            more = f" ({len(bad) - 1} more channels alike)" if len(bad) > 1 else ""
-            raise ctx.err(f"[sensors]: channel '{label}': {why}{more}; exclude it (sensors.exclude = ['{label}']) "
-                          "or set sensors.drop_unobservable = true")
-        log.warning("%s: dropped %d channel(s) the model cannot observe: %s", ctx.path.name, len(bad),
-                    "; ".join(f"'{lab}' ({why})" for lab, why in bad))
-        try:
-            data = data.remove_sensors([lab for lab, _ in bad])
-        except InputError as exc:
-            raise ctx.err(f"[sensors]: {exc}") from None
-    return data
+    if not bad:
+        return data
+    drop = sens.get("drop_unobservable", False) if drop_unobservable is None else drop_unobservable
+    if not drop:
+        label, why = bad[0]
+        more = f" ({len(bad) - 1} more channels alike)" if len(bad) > 1 else ""
+        raise ctx.err(f"[sensors]: channel '{label}': {why}{more}; exclude it (sensors.exclude = ['{label}']) "
+                      "or set sensors.drop_unobservable = true")
+    log.warning("%s: dropped %d channel(s) the model cannot observe: %s", ctx.path.name, len(bad),
+                "; ".join(f"'{lab}' ({why})" for lab, why in bad))
+    try:
+        return data.remove_sensors([lab for lab, _ in bad])
+    except InputError as exc:
+        raise ctx.err(f"[sensors]: {exc}") from None
+
+
+def _load_test(ctx: _Ctx, t: dict, sens: dict, model, bdf, example, model_unit: str,
+               strict: bool | None = None, drop_unobservable: bool | None = None):
+    """The test of a study (ModalData or FRFData), its [test] and [sensors] tables checked."""
+    src = _test_source(ctx, t, sens)
+    quantity, unit, fscale = _test_units(ctx, t, model_unit)
+    _check_channels(ctx, sens)
+    if "strict" in t and src != "uff":
+        raise ctx.err(f"test.strict applies to source = 'uff' only (test.source = '{src}')")
+    strict = bool(t.get("strict", False)) if strict is None else bool(strict)
+    a = _TestArgs(t, sens, src, model, bdf, example, strict, unit, fscale, quantity)
+    data = _frf_test(ctx, a)
+    if data is None:
+        data = _modal_test(ctx, a)
+    _check_excitations(ctx, data, model)
+    data = _complex_modes(ctx, t, data)
+    return _observable(ctx, sens, data, model, drop_unobservable)
 
 
 def _settings(ctx: _Ctx, s: dict, n_modes: int) -> StudySettings:
@@ -902,6 +1041,22 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
     if not p.is_file():
         raise InputError("study file does not exist", source=str(p))
     ctx = _Ctx(p.resolve())
+    doc = _read_document(ctx, p)
+    model, bdf, example, unit = _study_model(ctx, doc)
+    data = _load_test(ctx, doc["test"], doc.get("sensors", {}), model, bdf, example, unit, strict=strict,
+                      drop_unobservable=drop_unobservable)
+    data = _select_lines(ctx, doc, data)
+    frf = hasattr(data, "n_excitations")
+    settings = _settings(ctx, doc.get("settings", {}), data.n_freq if frf else data.n_modes)
+    data = _apply_settings(ctx, settings, data, model)
+    out, outputs = _outputs(ctx, doc.get("outputs", {}))
+    name = doc.get("study", {}).get("name", p.stem)
+    return Study(name, ctx.path, model, data, settings, out, outputs, bdf,
+                 _compute_table(ctx, doc.get("compute", {})))
+
+
+def _read_document(ctx: _Ctx, p: Path) -> dict:
+    """The study file parsed, every table and key checked, [model] and [test] present."""
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
@@ -915,8 +1070,12 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
         raise ctx.err("the [model] table is required")
     if "test" not in doc:
         raise ctx.err("the [test] table is required")
-    params = doc.get("parameters")
-    model, bdf, example, unit = _load_model(ctx, doc["model"], params)
+    return doc
+
+
+def _study_model(ctx: _Ctx, doc: dict):
+    """(model, BdfResult or None, example or None, length unit): [model], [[parameters]], [damping]."""
+    model, bdf, example, unit = _load_model(ctx, doc["model"], doc.get("parameters"))
     if doc.get("damping"):
         from .io.frf_study import apply_damping
 
@@ -927,21 +1086,27 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
         check_parameters(model)
     except ModelError as exc:
         raise ctx.err(f"[[parameters]] {exc}") from None
-    data = _load_test(ctx, doc["test"], doc.get("sensors", {}), model, bdf, example, unit, strict=strict,
-                      drop_unobservable=drop_unobservable)
-    frf = hasattr(data, "n_excitations")
-    if frf:
+    return model, bdf, example, unit
+
+
+def _select_lines(ctx: _Ctx, doc: dict, data):
+    """FRFs: the lines the [frequencies] table selects (settings.modes/weights refused); modes: no [frequencies]."""
+    if hasattr(data, "n_excitations"):
         from .io.frf_study import select_lines
 
         for k in ("modes", "weights"):
             if k in doc.get("settings", {}):
                 raise ctx.err(f"settings.{k} applies to modes; an FRF study chooses its lines in [frequencies] "
                               f"({'select' if k == 'modes' else 'weights'} = ...)")
-        data = select_lines(ctx.err, data, doc.get("frequencies", {}))
-    elif "frequencies" in doc:
+        return select_lines(ctx.err, data, doc.get("frequencies", {}))
+    if "frequencies" in doc:
         raise ctx.err("the [frequencies] table applies to FRF tests (dataset 58, an FRF npz or csv); this test "
                       "has modes (use settings.modes)")
-    settings = _settings(ctx, doc.get("settings", {}), data.n_freq if frf else data.n_modes)
+    return data
+
+
+def _apply_settings(ctx: _Ctx, settings: StudySettings, data, model):
+    """The data with the settings' modes and weights; their substructures and parameters checked."""
     if settings.modes is not None:
         data = data.select_modes(np.asarray(settings.modes) - 1)
     if settings.weights is not None:
@@ -955,7 +1120,12 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
             model.parameter_index(list(settings.parameters))
         except InputError as exc:
             raise ctx.err(f"settings.parameters: {exc}") from None
-    outputs = dict(doc.get("outputs", {}))
+    return data
+
+
+def _outputs(ctx: _Ctx, table: dict) -> tuple[Path, dict]:
+    """(output folder, switches ``json``, ``csv``, ``vtk``, ``bdf_patch``, ``figures``) of [outputs]."""
+    outputs = dict(table)
     out_dir = outputs.pop("directory", "results")
     for k, what in (("json", "result.json"), ("csv", "the CSV tables")):
         if outputs.get(k, True) is False:  # always written: a switch that did nothing is an error
@@ -963,10 +1133,7 @@ def load_study(path: str | os.PathLike, *, strict: bool | None = None,
                           f"(remove the key, or set it to true)")
     out = Path(os.path.expanduser(out_dir))
     out = out if out.is_absolute() else ctx.dir / out
-    name = doc.get("study", {}).get("name", p.stem)
-    return Study(name, ctx.path, model, data, settings, out,
-                 {k: outputs.get(k, True) for k in ("json", "csv", "vtk", "bdf_patch", "figures")}, bdf,
-                 _compute_table(ctx, doc.get("compute", {})))
+    return out, {k: outputs.get(k, True) for k in ("json", "csv", "vtk", "bdf_patch", "figures")}
 
 
 def _compute_table(ctx: _Ctx, c: dict) -> dict:

@@ -156,6 +156,108 @@ def check_duplicates(fe_nodes, directions, rotational, labels, source=None) -> N
                                      f"along the same direction", source=source)
 
 
+def node_axes(geo, nodes: np.ndarray, transform, source):
+    """Axes and coordinates of test nodes from a UFF geometry (datasets 15/2411 and 18/2420).
+
+    Parameters
+    ----------
+    geo : UffContent
+        The file with the test nodes (the test file itself, or a separate geometry).
+    nodes : ndarray, shape (n,)
+        Test node ids.
+    transform : (R (3, 3), t (3,)) or None
+        Test global -> model basic (``x_model = R x_test + t``).
+
+    Returns
+    -------
+    R : ndarray, shape (3, 3)
+        Test global -> model basic directions.
+    axes : ndarray, shape (n, 3, 3)
+        Each node's displacement axes (columns) in the test's global axes (identity when unknown).
+    xyz : ndarray, shape (n, 3), or None
+        Coordinates in the model's basic system (NaN for a node the geometry lacks; None if all).
+    have : ndarray of bool, shape (n,)
+        Which nodes the geometry has.
+    """
+    R, t = (np.eye(3), np.zeros(3)) if transform is None else (np.asarray(transform[0], float),
+                                                                np.asarray(transform[1], float))
+    if geo.nodes is not None:
+        known = set(int(x) for x in geo.nodes.ids)
+        have = np.array([int(n) in known for n in nodes])
+    else:
+        have = np.zeros(len(nodes), bool)
+    axes = np.tile(np.eye(3), (len(nodes), 1, 1))
+    xyz = None
+    if np.any(have):
+        gi = geo.nodes.index(nodes[have], source)
+        axes[have] = geo.nodes.frames[gi]
+        xyz = np.full((len(nodes), 3), np.nan)
+        xyz[have] = geo.nodes.xyz[gi] @ R.T + t
+    return R, axes, xyz, have
+
+
+def _selected_modes(ms, modes, source):
+    """(the modes kept, in the order asked, their quantity); they may not mix quantities."""
+    ms = list(ms)
+    if not ms:
+        raise InputError("the file has no mode (dataset 55 or 2414)", source=source)
+    if modes is not None:
+        sel = [int(k) for k in modes]
+        bad = [k for k in sel if not 1 <= k <= len(ms)]
+        if bad:
+            raise InputError(f"mode {bad[0]} requested but the file has {len(ms)} modes", source=source)
+        ms = [ms[k - 1] for k in sel]
+    q = {m.quantity for m in ms}
+    if len(q) > 1:
+        raise InputError(f"the modes mix quantities {sorted(q)}", source=source)
+    return ms, q.pop()
+
+
+def _mode_values(ms, test_nodes: np.ndarray) -> np.ndarray:
+    """(n_nodes, n_components, n_modes) values of the modes at the test nodes, real or complex."""
+    cplx = any(m.complex for m in ms)
+    ncomp = max(m.values.shape[1] for m in ms)
+    V = np.zeros((len(test_nodes), ncomp, len(ms)), dtype=complex if cplx else float)
+    for j, m in enumerate(ms):
+        V[np.searchsorted(test_nodes, m.node_ids), : m.values.shape[1], j] = m.values
+    return V
+
+
+def _component_channels(test_nodes, V, axes, R, fe_frames, rotations: bool) -> list[tuple]:
+    """One channel per component of a node that is non-zero in some mode, along the node's axes:
+    (node row, label, direction in the FE node's DOF axes, rotational, values per mode)."""
+    comps = [0, 1, 2] + ([3, 4, 5] if rotations and V.shape[1] == 6 else [])
+    out = []
+    for i, n in enumerate(test_nodes):
+        for c in comps:
+            if not np.any(V[i, c] != 0):
+                continue
+            d_glob = R @ axes[i][:, c % 3]
+            out.append((i, f"{int(n)}:{'R' if c >= 3 else ''}{'XYZ'[c % 3]}", fe_frames[i].T @ d_glob, c >= 3, V[i, c]))
+    return out
+
+
+def _listed_channels(channels, test_nodes, V, axes, R, fe_frames, source) -> list[tuple]:
+    """The caller's channels (test node, direction[, label]): the projection of each node's measured
+    vector; the same tuples as :func:`_component_channels`."""
+    pos = {int(n): i for i, n in enumerate(test_nodes)}
+    out = []
+    for k, ch in enumerate(channels):
+        ch = tuple(ch)
+        if len(ch) not in (2, 3):
+            raise InputError(f"channel {k + 1}: expected (test node, direction[, label]), got {ch!r}",
+                             source=source)
+        n = int(ch[0])
+        if n not in pos:
+            raise InputError(f"channel {k + 1}: test node {n} has no value in the modes", source=source)
+        i = pos[n]
+        d = parse_direction(ch[1], f"channel {k + 1}: ")
+        vec_glob = np.einsum("ij,jm->im", axes[i], V[i, :3])  # measured vector in test global axes
+        label = str(ch[2]) if len(ch) == 3 else f"{n}:{ch[1] if isinstance(ch[1], str) else k + 1}"
+        out.append((i, label, fe_frames[i].T @ (R @ d), False, d @ vec_glob))
+    return out
+
+
 def modal_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | None = None,
                         node_map: Mapping[int, int] | None = None, channels: Iterable | None = None,
                         modes: Sequence[int] | None = None, frames: np.ndarray | None = None, geometry=None,
@@ -200,90 +302,33 @@ def modal_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | N
     model, frames = model_and_frames(model, frames)
     dm = model.dofmap
     geo = content if geometry is None else (geometry if isinstance(geometry, UffContent) else read_uff(geometry))
-    ms = list(content.modes)
-    if not ms:
-        raise InputError("the file has no mode (dataset 55 or 2414)", source=source)
-    if modes is not None:
-        sel = [int(k) for k in modes]
-        bad = [k for k in sel if not 1 <= k <= len(ms)]
-        if bad:
-            raise InputError(f"mode {bad[0]} requested but the file has {len(ms)} modes", source=source)
-        ms = [ms[k - 1] for k in sel]
-    q = {m.quantity for m in ms}
-    if len(q) > 1:
-        raise InputError(f"the modes mix quantities {sorted(q)}", source=source)
+    ms, quantity = _selected_modes(content.modes, modes, source)
     test_nodes = np.unique(np.concatenate([m.node_ids for m in ms]))
     channels = None if channels is None else list(channels)
     _check_same_nodes(ms, test_nodes if channels is None else [tuple(c)[0] for c in channels if len(tuple(c)) in (2, 3)],
                       source)
-    cplx = any(m.complex for m in ms)
-    ncomp = max(m.values.shape[1] for m in ms)
-    V = np.zeros((len(test_nodes), ncomp, len(ms)), dtype=complex if cplx else float)
-    for j, m in enumerate(ms):
-        V[np.searchsorted(test_nodes, m.node_ids), : m.values.shape[1], j] = m.values
-    # test node axes (global) and coordinates
-    R, t = (np.eye(3), np.zeros(3)) if transform is None else (np.asarray(transform[0], float),
-                                                                np.asarray(transform[1], float))
-    if geo.nodes is not None:
-        known = set(int(x) for x in geo.nodes.ids)
-        have = np.array([int(n) in known for n in test_nodes])
-    else:
-        have = np.zeros(len(test_nodes), bool)
-    tf = np.tile(np.eye(3), (len(test_nodes), 1, 1))
-    txyz = None
-    if np.any(have):
-        gi = geo.nodes.index(test_nodes[have], source)
-        tf[have] = geo.nodes.frames[gi]
-        txyz = np.full((len(test_nodes), 3), np.nan)
-        txyz[have] = geo.nodes.xyz[gi] @ R.T + t
+    V = _mode_values(ms, test_nodes)
+    R, axes, txyz, have = node_axes(geo, test_nodes, transform, source)
     if mapping == "nearest" and not np.all(have) and not (node_map and all(int(n) in node_map for n in test_nodes[~have])):
         missing = int(test_nodes[~have][0])
         raise InputError(f"test node {missing} has no coordinates; mapping by nearest node needs them", source=source)
     fe_nodes = map_nodes(test_nodes, txyz, dm.node_ids, dm.coords, method=mapping, tolerance=tolerance,
                          node_map=node_map, source=source)
     F = np.tile(np.eye(3), (len(dm.node_ids), 1, 1)) if frames is None else np.asarray(frames, float)
-    fi = dm.node_index(fe_nodes)
-    labels, nodes, dirs, rot, rows = [], [], [], [], []
-    pos = {int(n): i for i, n in enumerate(test_nodes)}
-    if channels is None:
-        comps = [0, 1, 2] + ([3, 4, 5] if rotations and ncomp == 6 else [])
-        for i, n in enumerate(test_nodes):
-            for c in comps:
-                if not np.any(V[i, c] != 0):
-                    continue
-                d_glob = R @ tf[i][:, c % 3]
-                labels.append(f"{int(n)}:{'R' if c >= 3 else ''}{'XYZ'[c % 3]}")
-                nodes.append(fe_nodes[i])
-                dirs.append(F[fi[i]].T @ d_glob)
-                rot.append(c >= 3)
-                rows.append(V[i, c])
-    else:
-        for k, ch in enumerate(channels):
-            ch = tuple(ch)
-            if len(ch) not in (2, 3):
-                raise InputError(f"channel {k + 1}: expected (test node, direction[, label]), got {ch!r}",
-                                 source=source)
-            n = int(ch[0])
-            if n not in pos:
-                raise InputError(f"channel {k + 1}: test node {n} has no value in the modes", source=source)
-            i = pos[n]
-            d = parse_direction(ch[1], f"channel {k + 1}: ")
-            vec_glob = np.einsum("ij,jm->im", tf[i], V[i, :3])  # measured vector in test global axes
-            rows.append(d @ vec_glob)
-            labels.append(str(ch[2]) if len(ch) == 3 else f"{n}:{ch[1] if isinstance(ch[1], str) else k + 1}")
-            nodes.append(fe_nodes[i])
-            dirs.append(F[fi[i]].T @ (R @ d))
-            rot.append(False)
-    if not rows:
+    fe_frames = F[dm.node_index(fe_nodes)]
+    chans = _component_channels(test_nodes, V, axes, R, fe_frames, rotations) if channels is None else \
+        _listed_channels(channels, test_nodes, V, axes, R, fe_frames, source)
+    if not chans:
         raise InputError("no channel: every component of every mode is zero", source=source)
-    dirs = np.array(dirs)
+    labels, nodes, rot = [c[1] for c in chans], [fe_nodes[c[0]] for c in chans], [c[3] for c in chans]
+    dirs = np.array([c[2] for c in chans])
     check_duplicates(nodes, dirs, rot, labels, source)
     sens = Sensors(np.array(labels), np.array(nodes, dtype=np.int64), dirs, np.array(rot))
-    shapes = np.array(rows)
+    shapes = np.array([c[4] for c in chans])
     try:
         zeta = np.array([m.damping_ratio for m in ms])
         return ModalData(np.array([m.frequency_hz for m in ms]), shapes, sens,
-                         mode_labels=np.array([str(m.number) for m in ms]), weights=weights, quantity=q.pop(),
-                         damping_ratios=zeta if np.any(zeta != 0) or cplx else None)
+                         mode_labels=np.array([str(m.number) for m in ms]), weights=weights, quantity=quantity,
+                         damping_ratios=zeta if np.any(zeta != 0) or np.iscomplexobj(V) else None)
     except InputError as exc:
         raise InputError(str(exc), source=source) from None

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..measurement.frf_data import FRFData
 from ..measurement.modal_data import Sensors
-from .sensor_map import check_duplicates, map_nodes
+from .sensor_map import check_duplicates, map_nodes, node_axes
 
 QUANTITY_OF_ORDINATE = {8: "displacement", 11: "velocity", 12: "acceleration"}
 FORCE = 13
@@ -38,6 +38,84 @@ def _direction(code: int, where: str, source: str) -> tuple[int, float, bool]:
     if c == 0 or abs(c) > 6:
         raise InputError(f"{where}: direction code {c} is not one of +-1..+-6", source=source)
     return (abs(c) - 1) % 3, float(np.sign(c)), abs(c) > 3
+
+
+def _frf_functions(content, source) -> list:
+    """The FRFs (datasets 58 of function type 4) of a file: one set of lines, each over a force."""
+    funcs = [f for f in content.functions if f.func_type == 4]
+    if not funcs:
+        raise InputError("the file has no FRF (dataset 58 of function type 4)", source=source)
+    x0 = funcs[0].x
+    for k, f in enumerate(funcs):
+        if f.x.shape != x0.shape or not np.allclose(f.x, x0, rtol=1e-9, atol=0):
+            raise InputError(f"{f.where()}, FRF {k + 1} (response {f.response_node}:{f.response_dir}, reference "
+                             f"{f.reference_node}:{f.reference_dir}) has other frequency lines than FRF 1 "
+                             f"({funcs[0].where()})", source=source, line=f.line or None)
+        if f.denominator_type not in (0, FORCE):
+            raise InputError(f"{f.where()}, FRF {k + 1}: the denominator is data type {f.denominator_type}, not a "
+                             "force (13)", source=source, line=f.line or None)
+    return funcs
+
+
+def _frf_quantity(funcs, quantity: str | None, source) -> str:
+    """What the FRFs measure per force: their ordinate data type, else the caller's ``quantity``."""
+    kinds = {QUANTITY_OF_ORDINATE.get(f.ordinate_type) for f in funcs if f.ordinate_type}
+    if None in kinds:
+        bad = next(f for f in funcs if f.ordinate_type and f.ordinate_type not in QUANTITY_OF_ORDINATE)
+        raise InputError(f"{bad.where()}: FRF ordinate data type {bad.ordinate_type} is not displacement (8), "
+                         "velocity (11) or acceleration (12)", source=source, line=bad.line or None)
+    if len(kinds) > 1:
+        raise InputError(f"the FRFs mix quantities {sorted(kinds)}", source=source)
+    q = kinds.pop() if kinds else quantity
+    if q is None:
+        raise InputError("the FRFs do not say what they measure (ordinate data type 0): give quantity=",
+                         source=source)
+    if quantity is not None and q != quantity:
+        raise InputError(f"the FRFs are {q} per force, not {quantity}", source=source)
+    return q
+
+
+def _frf_matrix(funcs, source):
+    """(responses, references, H (n_responses, n_references, n_lines)): one FRF for every pair."""
+    rsp = sorted({(f.response_node, f.response_dir) for f in funcs})
+    ref = sorted({(f.reference_node, f.reference_dir) for f in funcs})
+    H = np.full((len(rsp), len(ref), funcs[0].x.size), np.nan, dtype=complex)
+    ri = {r: i for i, r in enumerate(rsp)}
+    fi = {r: i for i, r in enumerate(ref)}
+    for f in funcs:
+        i, e = ri[(f.response_node, f.response_dir)], fi[(f.reference_node, f.reference_dir)]
+        if not np.all(np.isnan(H[i, e])):
+            raise InputError(f"{f.where()}: a second FRF for response {f.response_node}:{f.response_dir} and "
+                             f"reference {f.reference_node}:{f.reference_dir}", source=source, line=f.line or None)
+        H[i, e] = f.data
+    missing = np.argwhere(np.isnan(H[:, :, 0].real))
+    if missing.size:
+        i, e = missing[0]
+        raise InputError(f"no FRF for response {rsp[i][0]}:{rsp[i][1]} and reference {ref[e][0]}:{ref[e][1]} "
+                         f"({len(missing)} pairs missing of {len(rsp) * len(ref)})", source=source)
+    return rsp, ref, H
+
+
+def _channels(pairs, prefix: str, geo, transform, dm, F, mapping, tolerance, node_map, source) -> Sensors:
+    """Sensors of (test node, direction code) pairs mapped onto the FE nodes (labels ``prefix`` node:dir)."""
+    nodes = np.array(sorted({n for n, _ in pairs}), dtype=np.int64)
+    R, tf, txyz, _ = node_axes(geo, nodes, transform, source)
+    fe = map_nodes(nodes, txyz, dm.node_ids, dm.coords, method=mapping, tolerance=tolerance,
+                   node_map=node_map, source=source)
+    pos = {int(n): i for i, n in enumerate(nodes)}
+    fidx = dm.node_index(fe)
+    lab, nod, dirs, rot = [], [], [], []
+    for n, code in pairs:
+        c, sign, is_rot = _direction(code, f"{prefix} {n}", source)
+        i = pos[int(n)]
+        d_glob = sign * (R @ tf[i][:, c])
+        lab.append(f"{prefix}{int(n)}:{'-' if sign < 0 else ''}{'R' if is_rot else ''}{'XYZ'[c]}")
+        nod.append(fe[i])
+        dirs.append(F[fidx[i]].T @ d_glob)
+        rot.append(is_rot)
+    dirs = np.array(dirs)
+    check_duplicates(nod, dirs, rot, lab, source)
+    return Sensors(np.array(lab), np.array(nod, dtype=np.int64), dirs, np.array(rot))
 
 
 def frf_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | None = None,
@@ -63,90 +141,19 @@ def frf_data_from_uff(uff, model, *, mapping: str = "id", tolerance: float | Non
 
     content = uff if isinstance(uff, UffContent) else read_uff(uff)
     source = content.source
-    funcs = [f for f in content.functions if f.func_type == 4]
-    if not funcs:
-        raise InputError("the file has no FRF (dataset 58 of function type 4)", source=source)
+    funcs = _frf_functions(content, source)
+    q = _frf_quantity(funcs, quantity, source)
     x0 = funcs[0].x
-    for k, f in enumerate(funcs):
-        if f.x.shape != x0.shape or not np.allclose(f.x, x0, rtol=1e-9, atol=0):
-            raise InputError(f"{f.where()}, FRF {k + 1} (response {f.response_node}:{f.response_dir}, reference "
-                             f"{f.reference_node}:{f.reference_dir}) has other frequency lines than FRF 1 "
-                             f"({funcs[0].where()})", source=source, line=f.line or None)
-        if f.denominator_type not in (0, FORCE):
-            raise InputError(f"{f.where()}, FRF {k + 1}: the denominator is data type {f.denominator_type}, not a "
-                             "force (13)", source=source, line=f.line or None)
-    kinds = {QUANTITY_OF_ORDINATE.get(f.ordinate_type) for f in funcs if f.ordinate_type}
-    if None in kinds:
-        bad = next(f for f in funcs if f.ordinate_type and f.ordinate_type not in QUANTITY_OF_ORDINATE)
-        raise InputError(f"{bad.where()}: FRF ordinate data type {bad.ordinate_type} is not displacement (8), "
-                         "velocity (11) or acceleration (12)", source=source, line=bad.line or None)
-    if len(kinds) > 1:
-        raise InputError(f"the FRFs mix quantities {sorted(kinds)}", source=source)
-    q = kinds.pop() if kinds else quantity
-    if q is None:
-        raise InputError("the FRFs do not say what they measure (ordinate data type 0): give quantity=",
-                         source=source)
-    if quantity is not None and q != quantity:
-        raise InputError(f"the FRFs are {q} per force, not {quantity}", source=source)
     keep = x0 > 0
     if not np.any(keep):
         raise InputError("the FRF lines are not at positive frequencies", source=source)
-
-    rsp = sorted({(f.response_node, f.response_dir) for f in funcs})
-    ref = sorted({(f.reference_node, f.reference_dir) for f in funcs})
-    H = np.full((len(rsp), len(ref), x0.size), np.nan, dtype=complex)
-    ri = {r: i for i, r in enumerate(rsp)}
-    fi = {r: i for i, r in enumerate(ref)}
-    for f in funcs:
-        i, e = ri[(f.response_node, f.response_dir)], fi[(f.reference_node, f.reference_dir)]
-        if not np.all(np.isnan(H[i, e])):
-            raise InputError(f"{f.where()}: a second FRF for response {f.response_node}:{f.response_dir} and "
-                             f"reference {f.reference_node}:{f.reference_dir}", source=source, line=f.line or None)
-        H[i, e] = f.data
-    missing = np.argwhere(np.isnan(H[:, :, 0].real))
-    if missing.size:
-        i, e = missing[0]
-        raise InputError(f"no FRF for response {rsp[i][0]}:{rsp[i][1]} and reference {ref[e][0]}:{ref[e][1]} "
-                         f"({len(missing)} pairs missing of {len(rsp) * len(ref)})", source=source)
-
+    rsp, ref, H = _frf_matrix(funcs, source)
     model, frames = model_and_frames(model, frames)
     dm = model.dofmap
     geo = content if geometry is None else (geometry if isinstance(geometry, UffContent) else read_uff(geometry))
-    R, t = (np.eye(3), np.zeros(3)) if transform is None else (np.asarray(transform[0], float),
-                                                                np.asarray(transform[1], float))
     F = np.tile(np.eye(3), (len(dm.node_ids), 1, 1)) if frames is None else np.asarray(frames, float)
-
-    def channels(pairs, prefix):
-        nodes = np.array(sorted({n for n, _ in pairs}), dtype=np.int64)
-        tf = np.tile(np.eye(3), (len(nodes), 1, 1))
-        txyz = None
-        if geo.nodes is not None:
-            known = {int(v) for v in geo.nodes.ids}
-            have = np.array([int(n) in known for n in nodes])
-            if np.any(have):
-                gi = geo.nodes.index(nodes[have], source)
-                tf[have] = geo.nodes.frames[gi]
-                txyz = np.full((len(nodes), 3), np.nan)
-                txyz[have] = geo.nodes.xyz[gi] @ R.T + t
-        fe = map_nodes(nodes, txyz, dm.node_ids, dm.coords, method=mapping, tolerance=tolerance,
-                       node_map=node_map, source=source)
-        pos = {int(n): i for i, n in enumerate(nodes)}
-        fidx = dm.node_index(fe)
-        lab, nod, dirs, rot = [], [], [], []
-        for n, code in pairs:
-            c, sign, is_rot = _direction(code, f"{prefix} {n}", source)
-            i = pos[int(n)]
-            d_glob = sign * (R @ tf[i][:, c])
-            lab.append(f"{prefix}{int(n)}:{'-' if sign < 0 else ''}{'R' if is_rot else ''}{'XYZ'[c]}")
-            nod.append(fe[i])
-            dirs.append(F[fidx[i]].T @ d_glob)
-            rot.append(is_rot)
-        dirs = np.array(dirs)
-        check_duplicates(nod, dirs, rot, lab, source)
-        return Sensors(np.array(lab), np.array(nod, dtype=np.int64), dirs, np.array(rot))
-
-    sens = channels(rsp, "")
-    exc = channels(ref, "F")
+    sens = _channels(rsp, "", geo, transform, dm, F, mapping, tolerance, node_map, source)
+    exc = _channels(ref, "F", geo, transform, dm, F, mapping, tolerance, node_map, source)
     try:
         return FRFData(x0[keep], H[:, :, keep], sens, exc, quantity=q, estimator=_estimator(funcs[0].ids))
     except InputError as exc_:
