@@ -177,33 +177,21 @@ def _float(tok: str, col: str, src: str, line: int) -> float:
     return v
 
 
-def read_frf_csv(path: str | os.PathLike, sensors: Sensors, excitations: Sensors, *,
-                 quantity: str = "displacement", estimator: str = "unknown") -> FRFData:
-    """FRFs from a long-format ``.csv`` file (layout in the module docstring).
-
-    Parameters
-    ----------
-    path : path-like
-    sensors, excitations : Sensors
-        The channels and the force points the file's ``sensor`` and ``excitation`` columns name.
-    quantity : {"displacement", "velocity", "acceleration"}
-    estimator : str
-
-    Returns
-    -------
-    FRFData
-    """
-    src = str(path)
-    p = Path(path)
+def _csv_lines(path, src: str) -> list[tuple[int, str]]:
+    """(line number, text) of the lines that are not empty once ``#`` comments are cut."""
     try:
-        text = p.read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read: {exc}", source=src) from None
     rows = [(i, line.split("#", 1)[0]) for i, line in enumerate(text.splitlines(), 1)]
     rows = [(i, line) for i, line in rows if line.strip()]
     if not rows:
         raise InputError("the file has no line", source=src)
-    hline, header = rows[0]
+    return rows
+
+
+def _csv_header(hline: int, header: str, src: str) -> tuple[str, list[str], bool]:
+    """(delimiter, column names, polar: magnitude and phase rather than real and imaginary parts)."""
     dialect = ";" if header.count(";") > header.count(",") else ","
     cols = [c.strip().lower() for c in next(csv.reader([header], delimiter=dialect))]
     for c in cols:
@@ -221,40 +209,59 @@ def read_frf_csv(path: str | os.PathLike, sensors: Sensors, excitations: Sensors
     missing = [c for c in need if c not in cols]
     if missing:
         raise InputError(f"column '{missing[0]}' is missing (header: {', '.join(cols)})", source=src, line=hline)
+    return dialect, cols, polar
+
+
+def _label_index(label: str, index: dict, column: str, table: str, src: str, line: int) -> int:
+    if label not in index:
+        near = difflib.get_close_matches(label, list(index), n=1)
+        raise InputError(f"column '{column}': '{label}' is not {table}" + (f"; did you mean '{near[0]}'?" if near
+                                                                            else ""), source=src, line=line)
+    return index[label]
+
+
+def _csv_value(tok: list[str], at: dict, polar: bool, src: str, i: int) -> tuple[float, complex, float | None]:
+    """(frequency [Hz], complex FRF value, std or None) of one row's fields."""
+    f = _float(tok[at["frequency_hz"]], "frequency_hz", src, i)
+    if polar:
+        mag, ph = _float(tok[at["magnitude"]], "magnitude", src, i), _float(tok[at["phase_deg"]], "phase_deg", src, i)
+        if mag < 0:
+            raise InputError(f"column 'magnitude': {mag:g} is negative", source=src, line=i)
+        h = mag * np.exp(1j * np.deg2rad(ph))
+    else:
+        h = complex(_float(tok[at["real"]], "real", src, i), _float(tok[at["imag"]], "imag", src, i))
+    sd = _float(tok[at["std"]], "std", src, i) if "std" in at else None
+    if sd is not None and sd < 0:
+        raise InputError(f"column 'std': {sd:g} is negative", source=src, line=i)
+    return f, h, sd
+
+
+def _csv_values(rows, dialect: str, cols: list[str], polar: bool, sensors: Sensors, excitations: Sensors,
+                src: str) -> dict:
+    """(sensor row, excitation row) -> {frequency: (value, std)} of the data rows; no value twice."""
     at = {c: k for k, c in enumerate(cols)}
     si = {str(lab): k for k, lab in enumerate(sensors.labels)}
     ei = {str(lab): k for k, lab in enumerate(excitations.labels)}
     values: dict[tuple[int, int], dict[float, tuple[complex, float | None]]] = {}
-    for i, line in rows[1:]:
+    for i, line in rows:
         tok = [t.strip() for t in next(csv.reader([line], delimiter=dialect))]
         if len(tok) != len(cols):
             raise InputError(f"{len(tok)} fields, the header has {len(cols)}", source=src, line=i)
         s, e = tok[at["sensor"]], tok[at["excitation"]]
-        if s not in si:
-            near = difflib.get_close_matches(s, list(si), n=1)
-            raise InputError(f"column 'sensor': '{s}' is not a channel of the sensor table"
-                             + (f"; did you mean '{near[0]}'?" if near else ""), source=src, line=i)
-        if e not in ei:
-            near = difflib.get_close_matches(e, list(ei), n=1)
-            raise InputError(f"column 'excitation': '{e}' is not an excitation of the excitation table"
-                             + (f"; did you mean '{near[0]}'?" if near else ""), source=src, line=i)
-        f = _float(tok[at["frequency_hz"]], "frequency_hz", src, i)
-        if polar:
-            mag, ph = _float(tok[at["magnitude"]], "magnitude", src, i), _float(tok[at["phase_deg"]], "phase_deg", src, i)
-            if mag < 0:
-                raise InputError(f"column 'magnitude': {mag:g} is negative", source=src, line=i)
-            h = mag * np.exp(1j * np.deg2rad(ph))
-        else:
-            h = complex(_float(tok[at["real"]], "real", src, i), _float(tok[at["imag"]], "imag", src, i))
-        sd = _float(tok[at["std"]], "std", src, i) if "std" in at else None
-        if sd is not None and sd < 0:
-            raise InputError(f"column 'std': {sd:g} is negative", source=src, line=i)
-        pair = values.setdefault((si[s], ei[e]), {})
+        k = _label_index(s, si, "sensor", "a channel of the sensor table", src, i)
+        x = _label_index(e, ei, "excitation", "an excitation of the excitation table", src, i)
+        f, h, sd = _csv_value(tok, at, polar, src, i)
+        pair = values.setdefault((k, x), {})
         if f in pair:
             raise InputError(f"a second value for sensor '{s}', excitation '{e}' at {f:g} Hz", source=src, line=i)
         pair[f] = (h, sd)
     if not values:
         raise InputError("the file has a header but no FRF value", source=src)
+    return values
+
+
+def _common_lines(values: dict, sensors: Sensors, excitations: Sensors, src: str):
+    """(frequency lines, sensor rows, excitation rows): every pair has the same lines, none is missing."""
     lines = None
     for (k, e), pair in sorted(values.items()):
         fs = np.array(sorted(pair))
@@ -270,8 +277,32 @@ def read_frf_csv(path: str | os.PathLike, sensors: Sensors, excitations: Sensors
             if (k, e) not in values:
                 raise InputError(f"no FRF for sensor '{sensors.labels[k]}' and excitation '{excitations.labels[e]}'",
                                  source=src)
+    return lines, used_s, used_e
+
+
+def read_frf_csv(path: str | os.PathLike, sensors: Sensors, excitations: Sensors, *,
+                 quantity: str = "displacement", estimator: str = "unknown") -> FRFData:
+    """FRFs from a long-format ``.csv`` file (layout in the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+    sensors, excitations : Sensors
+        The channels and the force points the file's ``sensor`` and ``excitation`` columns name.
+    quantity : {"displacement", "velocity", "acceleration"}
+    estimator : str
+
+    Returns
+    -------
+    FRFData
+    """
+    src = str(path)
+    rows = _csv_lines(path, src)
+    dialect, cols, polar = _csv_header(*rows[0], src)
+    values = _csv_values(rows[1:], dialect, cols, polar, sensors, excitations, src)
+    lines, used_s, used_e = _common_lines(values, sensors, excitations, src)
     H = np.empty((len(used_s), len(used_e), lines.size), complex)
-    std = np.empty(H.shape) if "std" in at else None
+    std = np.empty(H.shape) if "std" in cols else None
     for a, k in enumerate(used_s):
         for b, e in enumerate(used_e):
             for c, f in enumerate(lines):

@@ -158,6 +158,53 @@ def dof_map_from_labels(n: int, dof_labels=None) -> DofMap:
     return DofMap(nodes, np.zeros((len(nodes), 3)), raw, free, T)
 
 
+def _pieces(families: dict[str, tuple[dict, object]]) -> tuple[list[str], dict[str, list]]:
+    """(substructures, family -> Pieces) of family ("K", "M", "C", "D") -> ({substructure: matrix},
+    fixed part or None): one piece per substructure and family, the fixed parts in substructure "fixed"."""
+    any_fixed = any(f is not None for _, f in families.values())
+    subs = list(dict.fromkeys([s for dd, _ in families.values() for s in dd] + (["fixed"] if any_fixed else [])))
+    idx = {s: i for i, s in enumerate(subs)}
+    pieces = {}
+    for fam, (dd, fixed) in families.items():
+        pieces[fam] = [Piece(f"{s}/matrix/{fam}", idx[s], a) for s, a in dd.items()]
+        if fixed is not None:
+            pieces[fam].append(Piece(f"fixed/matrix/{fam}", idx["fixed"], fixed))
+    return subs, pieces
+
+
+def _default_specs(K: dict, M: dict, whole_mass: bool, damp: dict) -> list[ParameterSpec]:
+    """``K_<sub>``, ``M_<sub>`` (not for a whole mass matrix), ``c_<sub>``/``d_<sub>`` (bounds [0.1, 10])."""
+    return ([ParameterSpec(f"K_{s}", s, "stiffness_factor") for s in K]
+            + ([] if whole_mass else [ParameterSpec(f"M_{s}", s, "mass_factor") for s in M])
+            + [ParameterSpec(f"{fam.lower()}_{s}", s, "stiffness_factor", matrix=fam, lower=0.1, upper=10.0)
+               for fam, (dd, _) in damp.items() for s in dd])
+
+
+def _factor_parameters(specs, pieces: dict[str, list], subs: list[str]) -> tuple[list, list]:
+    """(Parameters, Terms) of factor specs, each on the non-fixed pieces of its substructure and family."""
+    params, terms = [], []
+    for j, spec in enumerate(specs):
+        if spec.kind not in ("stiffness_factor", "mass_factor"):
+            raise InputError(f"parameter '{spec.name}': a matrix model takes factors only, not '{spec.kind}'")
+        fam = spec.matrix or ("K" if spec.kind == "stiffness_factor" else "M")
+        if fam not in ("K", "M", "C", "D"):
+            raise InputError(f"parameter '{spec.name}': matrix '{fam}' is not K, M, C or D")
+        sel = [q for q, p in enumerate(pieces[fam]) if subs[p.substructure] == spec.substructure and
+               not p.name.startswith("fixed/")]
+        if not sel:
+            import difflib
+
+            near = difflib.get_close_matches(spec.substructure, subs, n=3)
+            raise InputError(f"parameter '{spec.name}': substructure '{spec.substructure}' has no "
+                             f"{fam} piece" + (f"; did you mean {near}?" if near else ""))
+        v = 1.0 if spec.value is None else float(spec.value)
+        lo = v / 100 if spec.lower is None else float(spec.lower)
+        hi = v * 100 if spec.upper is None else float(spec.upper)
+        params.append(Parameter(spec.name, v, lo, hi, spec.kind, spec.substructure, spec.unit))
+        terms.append(Term(fam, np.asarray(sel), np.array([j]), np.array([1.0]), np.array([spec.exponent])))
+    return params, terms
+
+
 def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_labels=None, k0=None, m0=None,
                         parameters=None, name: str = "", c_pieces=None, d_pieces=None, c0=None,
                         d0=None, sources=None) -> Model:
@@ -238,21 +285,8 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
             label = fam if s == "damping" and not isinstance(pieces, Mapping) else f"{fam} {s}"
             _check_dissipative(label, a, sources.get(label))
         damp[fam] = (dd, None if fixed is None else _as_csr(f"{fam}0", fixed, n))
-    any_fixed = fixed_k is not None or fixed_m is not None or any(f is not None for _, f in damp.values())
-    subs = list(dict.fromkeys(list(K) + list(M) + [s for dd, _ in damp.values() for s in dd]
-                              + (["fixed"] if any_fixed else [])))
-    idx = {s: i for i, s in enumerate(subs)}
-    kp = [Piece(f"{s}/matrix/K", idx[s], a) for s, a in K.items()]
-    mp = [Piece(f"{s}/matrix/M", idx[s], a) for s, a in M.items()]
-    if fixed_k is not None:
-        kp.append(Piece("fixed/matrix/K", idx["fixed"], fixed_k))
-    if fixed_m is not None:
-        mp.append(Piece("fixed/matrix/M", idx["fixed"], fixed_m))
-    dp = {}
-    for fam, (dd, fixed) in damp.items():
-        dp[fam] = [Piece(f"{s}/matrix/{fam}", idx[s], a) for s, a in dd.items()]
-        if fixed is not None:
-            dp[fam].append(Piece(f"fixed/matrix/{fam}", idx["fixed"], fixed))
+    subs, pieces = _pieces({"K": (K, fixed_k), "M": (M, fixed_m), **damp})
+    kp, mp, dp = pieces["K"], pieces["M"], {fam: pieces[fam] for fam in ("C", "D")}
     dofmap = dof_map_from_labels(n, dof_labels)
     lab = dofmap.free_labels()
 
@@ -266,33 +300,7 @@ def model_from_matrices(k_pieces: Mapping[str, object], m_pieces=None, *, dof_la
         m_all["M0"] = fixed_m
     _check_definite(sum(k_all.values()), sum(m_all.values()), k_all, m_all, dof_name, sources)
     parameters = legacy_parameters(parameters)
-    if parameters is None:
-        specs = ([ParameterSpec(f"K_{s}", s, "stiffness_factor") for s in K]
-                 + ([] if whole_mass else [ParameterSpec(f"M_{s}", s, "mass_factor") for s in M])
-                 + [ParameterSpec(f"{fam.lower()}_{s}", s, "stiffness_factor", matrix=fam, lower=0.1, upper=10.0)
-                    for fam, (dd, _) in damp.items() for s in dd])
-    else:
-        specs = list(parameters)
-    params, terms = [], []
-    for j, spec in enumerate(specs):
-        if spec.kind not in ("stiffness_factor", "mass_factor"):
-            raise InputError(f"parameter '{spec.name}': a matrix model takes factors only, not '{spec.kind}'")
-        fam = spec.matrix or ("K" if spec.kind == "stiffness_factor" else "M")
-        if fam not in ("K", "M", "C", "D"):
-            raise InputError(f"parameter '{spec.name}': matrix '{fam}' is not K, M, C or D")
-        pieces = {"K": kp, "M": mp, **dp}[fam]
-        sel = [q for q, p in enumerate(pieces) if subs[p.substructure] == spec.substructure and
-               not p.name.startswith("fixed/")]
-        if not sel:
-            import difflib
-
-            near = difflib.get_close_matches(spec.substructure, subs, n=3)
-            raise InputError(f"parameter '{spec.name}': substructure '{spec.substructure}' has no "
-                             f"{fam} piece" + (f"; did you mean {near}?" if near else ""))
-        v = 1.0 if spec.value is None else float(spec.value)
-        lo = v / 100 if spec.lower is None else float(spec.lower)
-        hi = v * 100 if spec.upper is None else float(spec.upper)
-        params.append(Parameter(spec.name, v, lo, hi, spec.kind, spec.substructure, spec.unit))
-        terms.append(Term(fam, np.asarray(sel), np.array([j]), np.array([1.0]), np.array([spec.exponent])))
+    specs = _default_specs(K, M, whole_mass, damp) if parameters is None else list(parameters)
+    params, terms = _factor_parameters(specs, {"K": kp, "M": mp, **dp}, subs)
     return Model(dofmap, tuple(kp), tuple(mp), tuple(params), tuple(terms), tuple(subs), None, name,
                  c_pieces=tuple(dp["C"]), d_pieces=tuple(dp["D"]))

@@ -56,13 +56,11 @@ from ..fe.eigen import modes
 from ..fe.linalg import single_thread_blas
 from ..measurement.modal_data import ModalData
 from .check import full_norms
+from .modal_schur import REFINE_ABOVE, solve_modal  # noqa: F401 - REFINE_ABOVE: named in the docstring
 from .reduced import ReducedModel
 
 log = logging.getLogger(__name__)
 
-#: relative block residual of the modal Schur fields above which one step of iterative refinement
-#: (on the block system, r^2 work per mode) is made, for the fields and the adjoint
-REFINE_ABOVE = 1e-13
 #: the dense back-ends: "auto" (modal Schur, block LU where it does not apply), "modal" (raises
 #: LinAlgError where it does not apply), "block"
 METHODS = ("auto", "modal", "block")
@@ -261,93 +259,13 @@ class ReducedCREProblem(CREProblem):
         return f, prods
 
     def _solve_modal(self, K, M):
-        """The modal Schur form (module docstring); raises LinAlgError where it does not apply.
+        """The modal Schur form (:func:`recalage.reduction.modal_schur.solve_modal`); raises
+        LinAlgError where it does not apply.
 
         Returns X1 = U - V and U (r, N), the products {name: (A X1, A U)} (or None) and the adjoint
         solver ``HU -> (l1, l2)``."""
-        nm = self._norms
-        if nm.W is None:
-            raise np.linalg.LinAlgError("a measurement norm is not symmetric positive semi-definite")
-        s = self.settings
-        g, c = s.gamma, s.c
-        a = g / (1 - g)
-        cg = c / g
-        N = self.data.n_modes
-        w2 = np.asarray(self.data.omega, float) ** 2
-        kd, md = float(np.abs(np.diag(K)).max()), float(np.abs(np.diag(M)).max())
-        shift = 1e-6 * kd / md if md > 0 else 0.0
-        mu, Phi = sla.eigh(M, K + shift * M, driver="gvd", check_finite=False)
-        kappa = 1.0 - shift * mu
-        z = kappa[:, None] - w2[None, :] * mu[:, None]                # (r, N)
-        b = kappa[:, None] + a * w2[None, :] * mu[:, None]
-        if not np.all(b > 1e-12 * np.abs(b).max()):
-            raise np.linalg.LinAlgError("B = K + gamma/(1-gamma) w^2 M is not positive definite")
-        zb = z / b
-        Q = [y.T @ y for y in (wg @ Phi for wg in nm.W)]
-        facs = []
-        for j in range(N):
-            S = (cg * nm.scale[j]) * Q[nm.group[j]]
-            S.flat[::S.shape[0] + 1] += z[:, j] * zb[:, j]
-            facs.append(sla.cho_factor(S, overwrite_a=True, check_finite=False))   # LinAlgError if not PD
-
-        def schur(rho2):
-            y = np.empty_like(rho2)
-            for j in range(N):
-                if np.iscomplexobj(rho2):
-                    t = sla.cho_solve(facs[j], np.column_stack([rho2[:, j].real, rho2[:, j].imag]), check_finite=False)
-                    y[:, j] = t[:, 0] + 1j * t[:, 1]
-                else:
-                    y[:, j] = sla.cho_solve(facs[j], rho2[:, j], check_finite=False)
-            return y
-
-        def apply_P(x):
-            out = np.zeros_like(x)
-            for gi, wg in enumerate(nm.W):
-                idx = np.nonzero(nm.group == gi)[0]
-                out[:, idx] = wg.T @ ((wg @ x[:, idx]) * nm.scale[idx])
-            return out
-
-        def residual(rhs2, x1, x2, Kx1, Mx1, Kx2, Mx2):
-            r1 = (Kx1 + a * w2 * Mx1) - (Kx2 - w2 * Mx2)
-            r2 = rhs2 - (Kx1 - w2 * Mx1) - cg * apply_P(x2)
-            return r1, r2
-
-        def correct(x1, x2, r1, r2):
-            rho1 = Phi.T @ r1
-            y = schur(Phi.T @ r2 + zb * rho1)
-            return x1 + Phi @ ((z * y - rho1) / b), x2 + Phi @ y
-
-        def first(rhs2):
-            y = schur(Phi.T @ rhs2)
-            return Phi @ (zb * y), Phi @ y
-
-        # fields, then one refinement step on the block system when the residual is not at round-off
-        rhs = cg * nm.F
-        X1, U = first(rhs)
-        prods = (K @ X1, M @ X1, K @ U, M @ U)
-        r1, r2 = residual(rhs, X1, U, *prods)
-        scale = np.linalg.norm(rhs, axis=0) + np.linalg.norm(prods[2], axis=0) + np.linalg.norm(prods[0], axis=0)
-        eta = float(np.max((np.linalg.norm(r1, axis=0) + np.linalg.norm(r2, axis=0)) / scale))
-        refine = eta > REFINE_ABOVE
-        log.debug("modal Schur path: block residual %.1e%s", eta, " (refined)" if refine else "")
-        if refine:
-            X1, U = correct(X1, U, r1, r2)
-            prods = None
-
-        def adjoint_solve(HU):
-            l1, l2 = first(HU)
-            if refine:
-                l1, l2 = correct(l1, l2, *residual(HU, l1, l2, K @ l1, M @ l1, K @ l2, M @ l2))
-            return l1, l2
-
-        def block_solve(j, r1, r2):   # mode j, right-hand sides (r, k), no refinement: sensitivities
-            rho1 = Phi.T @ r1
-            y = sla.cho_solve(facs[j], Phi.T @ r2 + zb[:, j:j + 1] * rho1, check_finite=False)
-            return Phi @ ((z[:, j:j + 1] * y - rho1) / b[:, j:j + 1]), Phi @ y
-
-        adjoint_solve.block_solve = block_solve   # the Gauss-Newton Jacobian (reduction/gauss_newton.py)
-        products = None if prods is None else {"K": (prods[0], prods[2]), "M": (prods[1], prods[3])}
-        return X1, U, products, adjoint_solve
+        return solve_modal(K, M, self._norms, np.asarray(self.data.omega, float) ** 2, self.settings.gamma,
+                           self.settings.c)
 
     def _solve_block(self, K, M):
         """The reference path: one scaled LU of the 2r x 2r block system per mode (as _solve_modal)."""

@@ -78,6 +78,46 @@ def _line_shares(res):
     return res.line_xi(), sub / den[None, :]
 
 
+#: units of an FRF per quantity measured
+FRF_UNITS = {"displacement": "m/N", "velocity": "m/s/N", "acceleration": "m/s²/N"}
+
+
+def _dense_lines(f: np.ndarray) -> np.ndarray:
+    """400 lines over and around the measured ones (with them), for the model curves."""
+    f_dense = np.linspace(max(f.min() * 0.5, f.min() - 0.1 * (f.max() - f.min())), f.max() * 1.05, 400)
+    return np.unique(np.concatenate([f_dense, f]))
+
+
+def _intro(data, models: str, whose: str):
+    """The section's first paragraph: what the FRFs are; ``models``: which model FRFs are drawn."""
+    return paragraph(f"{data.n_freq} frequency lines, {data.n_excitations} excitations "
+                     f"({', '.join(data.excitations.labels)}), {data.sensors.n} channels, {data.quantity} per "
+                     f"force; estimator {data.estimator}. Model FRFs from a direct frequency response of the "
+                     f"{models} ({whose} damping included).")
+
+
+def _overlays(ctx: ReportContext, data, f_dense, H0, H1, pick, xi_T, caption: str, **kw) -> list:
+    """One overlay figure per excitation: the ``pick`` channels, measured and model (``H0``, ``H1``)."""
+    blocks = []
+    f = data.frequencies_hz
+    for e in range(data.n_excitations):
+        lab = data.excitations.labels[e]
+        blocks.append(FigureBlock(f"frf_overlay_{lab}.png", lambda e=e, lab=lab: frf_overlay_figure(
+            f_dense, H0[pick, e], H1[pick, e], f, data.frf[pick, e], data.sensors.labels[pick], lab,
+            title=F.title_of(ctx.name, f"measured and model FRFs, excitation {lab}", xi_T),
+            unit=FRF_UNITS[data.quantity], **kw),
+            caption.format(lab=lab)))
+    return blocks
+
+
+def _force_table(data, results: dict):
+    """The force indicator of each excitation, one column per result (``{"initial": res, ...}``)."""
+    head = ["excitation"] + [f"force indicator{f' ({k})' if k else ''}" for k in results]
+    rows = [[l] + [f"{r.force_T[i]:.3g}" for r in results.values()] for i, l in enumerate(data.excitations.labels)]
+    return table(head, rows, caption="Misfit of the measured force amplitudes (a badly placed or measured force "
+                                     "stands out)", classes=[""] + ["num"] * len(results))
+
+
 def frf_section(ctx: ReportContext) -> Section | None:
     """Measured vs model FRFs and the error per frequency line (FRF tests only)."""
     from ..measurement.frf_data import FRFData
@@ -93,26 +133,17 @@ def frf_section(ctx: ReportContext) -> Section | None:
     v0 = np.array([up.initial.parameters[n] for n in ctx.model.parameter_names], float)
     v1 = np.asarray(up.values, float)
     f = fdata.frequencies_hz
-    f_dense = np.linspace(max(f.min() * 0.5, f.min() - 0.1 * (f.max() - f.min())), f.max() * 1.05, 400)
-    f_dense = np.unique(np.concatenate([f_dense, f]))
+    f_dense = _dense_lines(f)
     H0 = model_frf(ctx.model, v0, fdata, f_dense)
     H1 = model_frf(ctx.model, v1, fdata, f_dense)
-    unit = {"displacement": "m/N", "velocity": "m/s/N", "acceleration": "m/s²/N"}[fdata.quantity]
     flagged = [s for a in (ctx.summary.get("sensor_actions") or []) for s in a["sensors"]]
     order = list(np.argsort(-res1.sensor_T))
     pick = [i for i, l in enumerate(fdata.sensors.labels) if l in flagged][:2]
     pick += [i for i in order if i not in pick][: 4 - len(pick)]
-    blocks = [paragraph(f"{fdata.n_freq} frequency lines, {fdata.n_excitations} excitations "
-                        f"({', '.join(fdata.excitations.labels)}), {fdata.sensors.n} channels, {fdata.quantity} per "
-                        f"force; estimator {fdata.estimator}. Model FRFs from a direct frequency response of the "
-                        "initial and the updated model (their damping included).")]
-    for e in range(fdata.n_excitations):
-        lab = fdata.excitations.labels[e]
-        blocks.append(FigureBlock(f"frf_overlay_{lab}.png", lambda e=e, lab=lab: frf_overlay_figure(
-            f_dense, H0[pick, e], H1[pick, e], f, fdata.frf[pick, e], fdata.sensors.labels[pick], lab,
-            title=F.title_of(ctx.name, f"measured and model FRFs, excitation {lab}", res1.xi_T), unit=unit),
-            f"Modulus of the FRFs of the channels with the largest misfit (and any corrected channel) for "
-            f"excitation {lab}: measured at the lines used, initial and updated model."))
+    blocks = [_intro(fdata, "initial and the updated model", "their")]
+    blocks += _overlays(ctx, fdata, f_dense, H0, H1, pick, res1.xi_T,
+                        "Modulus of the FRFs of the channels with the largest misfit (and any corrected channel) for "
+                        "excitation {lab}: measured at the lines used, initial and updated model.")
     for tag, res in (("initial", res0), ("final", res1)):
         xi_line, sub = _line_shares(res)
         blocks.append(FigureBlock(f"frf_lines_{tag}.png", lambda xi_line=xi_line, sub=sub, res=res, tag=tag:
@@ -121,11 +152,7 @@ def frf_section(ctx: ReportContext) -> Section | None:
                                                                      res.xi_T)),
                                   f"The CRE of each frequency line over the excitations ({tag} model), split by "
                                   "substructure: which lines, and where in the structure, the model misses."))
-    ft = res1.force_T
-    blocks.append(table(["excitation", "force indicator (initial)", "force indicator (final)"],
-                        [[l, f"{a:.3g}", f"{b:.3g}"] for l, a, b in zip(fdata.excitations.labels, res0.force_T, ft)],
-                        caption="Misfit of the measured force amplitudes (a badly placed or measured force "
-                                "stands out)", classes=["", "num", "num"]))
+    blocks.append(_force_table(fdata, {"initial": res0, "final": res1}))
     return Section("frf", "FRFs: test against model", blocks)
 
 
@@ -133,31 +160,18 @@ def _evaluation_section(ctx: ReportContext, data) -> Section:
     """The FRF section of an evaluation (no update): measured against the model, the error per line."""
     res = ctx.initial
     f = data.frequencies_hz
-    f_dense = np.linspace(max(f.min() * 0.5, f.min() - 0.1 * (f.max() - f.min())), f.max() * 1.05, 400)
-    f_dense = np.unique(np.concatenate([f_dense, f]))
+    f_dense = _dense_lines(f)
     v = np.array([res.parameters[n] for n in ctx.model.parameter_names], float) if res.parameters else None
     H = model_frf(ctx.model, v, data, f_dense)
-    unit = {"displacement": "m/N", "velocity": "m/s/N", "acceleration": "m/s²/N"}[data.quantity]
     pick = list(np.argsort(-res.sensor_T))[:4]
-    blocks = [paragraph(f"{data.n_freq} frequency lines, {data.n_excitations} excitations "
-                        f"({', '.join(data.excitations.labels)}), {data.sensors.n} channels, {data.quantity} per "
-                        f"force; estimator {data.estimator}. Model FRFs from a direct frequency response of the "
-                        "model evaluated (its damping included).")]
-    for e in range(data.n_excitations):
-        lab = data.excitations.labels[e]
-        blocks.append(FigureBlock(f"frf_overlay_{lab}.png", lambda e=e, lab=lab: frf_overlay_figure(
-            f_dense, H[pick, e], H[pick, e], f, data.frf[pick, e], data.sensors.labels[pick], lab,
-            title=F.title_of(ctx.name, f"measured and model FRFs, excitation {lab}", res.xi_T), unit=unit,
-            labels_of=("model", None)),
-            f"Modulus of the FRFs of the channels with the largest misfit for excitation {lab}: measured at "
-            "the lines used, and the model."))
+    blocks = [_intro(data, "model evaluated", "its")]
+    blocks += _overlays(ctx, data, f_dense, H, H, pick, res.xi_T,
+                        "Modulus of the FRFs of the channels with the largest misfit for excitation {lab}: measured "
+                        "at the lines used, and the model.", labels_of=("model", None))
     xi_line, sub = _line_shares(res)
     blocks.append(FigureBlock("frf_lines.png", lambda: line_error_figure(
-        f, sub, res.substructures, xi_line, title=F.title_of(ctx.name, "CRE per frequency line", res.xi_T)),
+        f, sub, res.substructure_names, xi_line, title=F.title_of(ctx.name, "CRE per frequency line", res.xi_T)),
         "The CRE of each frequency line over the excitations, split by substructure: which lines, and where "
         "in the structure, the model misses."))
-    blocks.append(table(["excitation", "force indicator"],
-                        [[l, f"{a:.3g}"] for l, a in zip(data.excitations.labels, res.force_T)],
-                        caption="Misfit of the measured force amplitudes (a badly placed or measured force "
-                                "stands out)", classes=["", "num"]))
+    blocks.append(_force_table(data, {"": res}))
     return Section("frf", "FRFs: test against model", blocks)
