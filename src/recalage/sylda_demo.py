@@ -273,7 +273,7 @@ def _full_order_checks(model, red, res, cre, check_tol, executor, hooks) -> list
     when the end fails, the basis enriched at the final parameters (two rounds at most)."""
     final_problem = res.problem
     used = final_problem.data
-    full = CREProblem(model, used, cre, norms=final_problem.G, executor=executor, progress=hooks.modes)
+    full = CREProblem(model, used, cre, norms=final_problem.G, executor=executor, progress=hooks)
     c_start = check_reduction(red, used, model.values, settings=cre, norms=final_problem.G, tol=check_tol,
                               full_problem=full)
     c_end = check_reduction(final_problem.model, used, res.values, settings=cre, norms=final_problem.G,

@@ -144,7 +144,7 @@ def _run_procedure(model, data, cre, settings, check_sensors, reference, planted
                    resume=False) -> ProcedureResult:
     hooks = ProgressHooks.of(progress)
     say = hooks.say
-    problem = problem_for(model, data, cre, executor=executor, progress=hooks.solves(data))
+    problem = problem_for(model, data, cre, executor=executor, progress=hooks)
     # FRFs on a large model: the forced CRE on a reduced basis that follows the corrections
     problem, adapter = forced_adapter(problem, say=say, executor=executor)
     ckpt, start = (None, None) if outset is None else _checkpoint(

@@ -65,11 +65,102 @@ def test_run_reports_steps_and_correction_evaluations(capsys):
 
 
 def test_hooks_from_a_callable():
+    """A bare callable is progress(text) everywhere: the steps as they come, the counters and the
+    evaluations as the command line's plain lines, each at most once per interval."""
     got = []
     h = ProgressHooks.of(got.append)
     h.say("a")
     h.on_evaluation(1, 2.0, 3.0)
-    assert got == ["a"] and ProgressHooks.of(h) is h and ProgressHooks.of(None).step is None
+    h.on_evaluation(2, 1.0, 2.0)  # within the interval: not shown
+    h.modes(1, 4)
+    h.say("b")  # a step: the next counter lines show again
+    h.frequencies(3, 7)
+    assert got == ["a", "correction: 1 evaluations, J = 2, best xi_T = 3.000 %", "per-mode solves: 1/4", "b",
+                   "frequency lines: 3/7"]
+    assert ProgressHooks.of(h) is h and ProgressHooks.of(None).step is None
+    every = []
+    e = ProgressHooks.lines(every.append, interval=0.0)
+    for j in (1, 2):
+        e.modes(j, 2)
+    assert every == ["per-mode solves: 1/2", "per-mode solves: 2/2"]
+
+
+def test_a_callable_of_the_former_counter_signature_is_deprecated():
+    """CREProblem(progress=lambda done, total: ...) and correct(progress=lambda n, J, xi: ...) still
+    work as their counter and evaluation hooks, with a DeprecationWarning."""
+    import pytest
+
+    from recalage.cre import CREProblem
+    from recalage.examples.registry import beam_case
+    from recalage.updating.correct import correct
+
+    ex = beam_case("paper")
+    done = []
+    with pytest.warns(DeprecationWarning, match="ProgressHooks"):
+        p = CREProblem(ex.model, ex.data, progress=lambda d, t: done.append((d, t)))
+    p.evaluate()
+    assert done == [(k, ex.data.n_modes) for k in range(1, ex.data.n_modes + 1)]
+    evals = []
+    with pytest.warns(DeprecationWarning, match="ProgressHooks"):
+        correct(CREProblem(ex.model, ex.data), ["E_7"], max_iterations=2, progress=lambda n, J, x: evals.append(n))
+    assert evals == list(range(1, len(evals) + 1)) and evals
+
+
+def test_a_text_callable_gets_lines_from_every_progress_argument():
+    """The same callable given to CREProblem, correct, check_sensors, update and AdaptiveBasis: lines
+    from each (counters, evaluations, sensor actions, steps), never a tuple."""
+    from recalage.cre import CREProblem
+    from recalage.examples.registry import beam_case
+    from recalage.reduction import AdaptiveBasis
+    from recalage.updating import UpdateSettings, update
+    from recalage.updating.correct import correct
+    from recalage.updating.sensors import check_sensors
+
+    ex = beam_case("paper")
+    got = []
+    CREProblem(ex.model, ex.data, progress=got.append).evaluate()
+    assert got == [f"per-mode solves: 1/{ex.data.n_modes}"]
+    got.clear()
+    correct(CREProblem(ex.model, ex.data), ["E_7"], max_iterations=2, progress=got.append)
+    assert got and got[0].startswith("correction: 1 evaluations, J = ")
+    got.clear()
+    check_sensors(CREProblem(ex.model, ex.data), progress=got.append)
+    assert any(line.startswith("sensor check: gain 10") for line in got)
+    got.clear()
+    update(CREProblem(ex.model, ex.data), UpdateSettings(max_iterations=1), progress=got.append)
+    assert any(line.startswith("iteration 1") for line in got) and any(line.startswith("correction: ") for line in got)
+    got.clear()
+    AdaptiveBasis(ex.model, ex.data.sensors, n_modes=6, progress=got.append)
+    assert all(isinstance(line, str) for line in got)
+
+
+def test_direct_response_counts_each_frequency_as_it_completes():
+    """fe.frf.direct_response reports each frequency when it is solved, not in a burst at the end."""
+    import numpy as np
+
+    from recalage.examples.registry import load_example
+    from recalage.fe.frf import direct_response
+
+    ex = load_example("beam-frf")
+    m, d = ex.model, ex.data
+    seen, solved = [], []
+    import recalage.fe.frf as frf
+
+    orig = frf._solve_frequency
+
+    def spy(*a):
+        solved.append(len(solved) + 1)
+        return orig(*a)
+
+    frf._solve_frequency = spy
+    try:
+        f = d.frequencies_hz[:5]
+        direct_response(m.stiffness(), m.mass(), d.load_matrix(m.dofmap), f,
+                        progress=ProgressHooks(frequencies=lambda k, n: seen.append((k, n, len(solved)))))
+    finally:
+        frf._solve_frequency = orig
+    assert seen == [(k, 5, k) for k in range(1, 6)]  # reported right after its own solve
+    assert np.all(np.isfinite(f))
 
 
 def test_frf_solves_are_counted_as_frequency_lines(capsys):
@@ -91,7 +182,7 @@ def test_frf_solves_are_counted_as_frequency_lines(capsys):
 
 def test_every_progress_argument_takes_the_hooks():
     """CREProblem, ForcedCREProblem and correct() take ProgressHooks (each calls the hook it has use
-    for) as well as their bare callable."""
+    for) as well as a bare callable (its lines)."""
     from recalage.cre import CREProblem
     from recalage.examples.registry import beam_case
     from recalage.progress import ProgressHooks
@@ -108,5 +199,5 @@ def test_every_progress_argument_takes_the_hooks():
     correct(CREProblem(ex.model, ex.data), ["E_7"], max_iterations=2, progress=hooks)
     assert evals and evals == list(range(1, len(evals) + 1)) and steps == []
     bare = []
-    CREProblem(ex.model, ex.data, progress=lambda d, t: bare.append(d)).evaluate()
-    assert bare == list(range(1, n + 1))
+    CREProblem(ex.model, ex.data, progress=bare.append).evaluate()
+    assert bare == [f"per-mode solves: 1/{n}"]  # a bare callable: lines

@@ -47,7 +47,7 @@ def test_orthotropic_moduli_and_thickness_reproduce_the_rebuilt_model(triangles)
     m = _model(orthotropic_section(**P), [spec], triangles=triangles)
     assert m.parameter_names == ["E1_skin", "E2_skin", "G12_skin", "nu12_skin", "t_skin"]
     new = dict(P, E1=150e9, E2=8e9, G12=6e9, nu12=0.33, t=0.013)
-    m2 = _model(orthotropic_section(**new), "none", triangles=triangles)
+    m2 = _model(orthotropic_section(**new), (), triangles=triangles)
     vals = [new[k] for k in ("E1", "E2", "G12", "nu12", "t")]
     for a, b in ((m.stiffness(vals), m2.stiffness()), (m.mass(vals), m2.mass())):
         assert abs(a - b).max() <= 1e-12 * abs(b).max()
@@ -113,7 +113,7 @@ def test_laminate_spec_updates_every_ply_of_the_material():
     spec = OrthotropicParameterSpec("skin", plies, free=("E1", "G12"))
     m = _model(laminate_section(plies), [spec])
     mat2 = OrthotropicMaterial(1.1 * P["E1"], P["E2"], P["nu12"], 0.9 * P["G12"], P["G1z"], P["G2z"], P["rho"])
-    m2 = _model(laminate_section([Ply(mat2, p.thickness, p.angle) for p in plies]), "none")
+    m2 = _model(laminate_section([Ply(mat2, p.thickness, p.angle) for p in plies]), ())
     K = m.stiffness([1.1 * P["E1"], 0.9 * P["G12"]])
     assert abs(K - m2.stiffness()).max() <= 1e-12 * abs(K).max()
 
@@ -143,7 +143,7 @@ def test_unknown_substructure_and_free_key_are_named():
 def test_thickness_acts_on_family_pieces_but_a_modulus_needs_entry_pieces():
     sec = orthotropic_section(**P)
     m = _model(sec, [orthotropic_parameters("skin", **P, free=("t",))], split="groups")
-    m2 = _model(orthotropic_section(**dict(P, t=0.012)), "none", split="groups")
+    m2 = _model(orthotropic_section(**dict(P, t=0.012)), (), split="groups")
     K = m.stiffness([0.012])
     assert abs(K - m2.stiffness()).max() <= 1e-12 * abs(K).max()
     _fd_check(m, 0)

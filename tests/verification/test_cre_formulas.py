@@ -15,6 +15,7 @@ from recalage.errors import InputError
 from recalage.examples.beam import beam_initial
 from recalage.examples.beam_data import beam_measurements
 from recalage.model import Term
+from recalage.progress import ProgressHooks
 from recalage.reduction import ReducedCREProblem, full_norms, project
 from recalage.reduction.basis import orthonormalize, positive_shift
 
@@ -79,7 +80,8 @@ def test_progress_reports_each_mode_as_it_finishes(beam, threads):
     calls = []
     ex = ThreadPoolExecutor(threads) if threads else None
     try:
-        p = CREProblem(model, data, executor=ex, progress=lambda done, total: calls.append((done, total)))
+        p = CREProblem(model, data, executor=ex,
+                       progress=ProgressHooks(modes=lambda done, total: calls.append((done, total))))
         p.cost()
     finally:
         if ex is not None:

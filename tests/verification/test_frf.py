@@ -24,7 +24,7 @@ def cantilever(n_elem: int = 60):
     conn = np.column_stack([np.arange(n_elem), np.arange(1, n_elem + 1)])
     b.add_block(beam2d(np.arange(1, n_elem + 1), conn, b.coordinates(conn), E, I, A, RHO, "beam"))
     b.fix(0, (1, 5))
-    return b.build("factors")
+    return b.build(None)
 
 
 def tip_dof(model, node):

@@ -255,7 +255,7 @@ def _session(args):
     try:
         with captured_warnings() as logged, compute_executor(_compute_settings(args, src)) as ex:
             problem = problem_for(src.model, src.data, cre, executor=ex,
-                                  progress=None if hooks is None else hooks.solves(src.data))
+                                  progress=hooks)
             yield _Session(src, cre, problem, logged, hooks)
     finally:
         prog.close()
@@ -318,7 +318,7 @@ def sensors_cmd(args) -> int:
     with _session(args) as session:
         hooks = session.hooks
         rep = check_sensors(session.problem, correct=not args.remove_only,
-                            progress=None if hooks is None else hooks.step)
+                            progress=hooks)
     src, cre, logged = session.src, session.cre, session.logged
     if args.json:
         from .main import print_json

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 import time
 
-from ..progress import ProgressHooks
+from ..progress import ProgressHooks, counter_text, evaluation_text
 
 
 class TerminalProgress:
@@ -58,18 +58,18 @@ class TerminalProgress:
     def modes(self, done: int, total: int) -> None:
         if self.quiet or (self.tty and self._bar_kind == "evaluation"):
             return  # within a correction the evaluation bar is the one that moves
-        self._count("modes", "per-mode solves", done, total, f"per-mode solves: {done}/{total}")
+        self._count("modes", "per-mode solves", done, total, counter_text("modes", done, total))
 
     def frequencies(self, done: int, total: int) -> None:
         """The frequency-line solves of one evaluation on FRF data."""
         if self.quiet or (self.tty and self._bar_kind == "evaluation"):
             return
-        self._count("frequencies", "frequency lines", done, total, f"frequency lines: {done}/{total}")
+        self._count("frequencies", "frequency lines", done, total, counter_text("frequencies", done, total))
 
     def evaluation(self, n: int, J: float, best_xi_T: float) -> None:
         if self.quiet:
             return
-        text = f"correction: {n} evaluations, J = {J:.4g}, best xi_T = {best_xi_T:.3f} %"
+        text = evaluation_text(n, J, best_xi_T)
         if self.tty:
             bar = self._open("evaluation", "correction", None)
             bar.n = n

@@ -34,7 +34,7 @@ from ..executors import run_all
 from ..fe.linalg import DENSE_LIMIT, factorize, factorize_complex, single_thread_blas, symmetric_scaling
 from ..measurement.frf_data import FRFData
 from ..model.model import Model
-from ..progress import modes_hook
+from ..progress import Progress, ProgressHooks
 from . import formulas
 from .norms import measurement_norms
 from .problem import CostResult, CREResult
@@ -410,8 +410,9 @@ class ForcedCREProblem:
         ``damping_weight`` (a_C, default gamma).
     executor : concurrent.futures.Executor, optional
         One task per frequency line.
-    progress : callable, optional
-        ``progress(done, total)`` as lines finish.
+    progress : ProgressHooks or callable, optional
+        The hooks' ``frequencies`` (else ``modes``) counter ``(done, total)`` as lines finish; a
+        callable ``progress(text)`` receives them as lines (:mod:`recalage.progress`).
     norms : ndarray, shape (n_freq, m, m), optional
         Measurement norms G of the lines, frozen elsewhere (a reduced problem takes the full
         model's); default computed on ``model``.
@@ -420,7 +421,7 @@ class ForcedCREProblem:
     """
 
     def __init__(self, model: Model, data: FRFData, settings: CRESettings | None = None, *,
-                 executor: Executor | None = None, progress: Callable[[int, int], None] | None = None,
+                 executor: Executor | None = None, progress: Progress = None,
                  norms: np.ndarray | None = None, force_norm: np.ndarray | None = None):
         if not isinstance(data, FRFData):
             raise InputError("ForcedCREProblem needs FRFData (use CREProblem for modes)")
@@ -428,7 +429,8 @@ class ForcedCREProblem:
         self.data = data
         self.settings = settings or CRESettings()
         self.executor = executor
-        self.progress = modes_hook(progress, data)
+        self.hooks = ProgressHooks.of(progress, legacy="modes")
+        self.progress = self.hooks.solves(data)  # the per-line counter (done, total) or None
         dm = model.dofmap
         self.Pi = data.sensors.observation(dm)
         self.PiF = data.excitations.observation(dm).tocsr()
@@ -469,13 +471,13 @@ class ForcedCREProblem:
         force norm is kept when the excitations are the same."""
         same = (data.excitations.n == self.data.excitations.n
                 and np.array_equal(data.excitations.labels, self.data.excitations.labels))
-        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.progress,
+        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.hooks,
                           force_norm=self.GF if same else None)
 
     def with_model(self, model: Model) -> "ForcedCREProblem":
         """The same data, settings and frozen norms (G of the lines, G_F) on another model of the
         same structure (a reduced basis, :class:`recalage.reduction.forced.ForcedBasis`)."""
-        return type(self)(model, self.data, self.settings, executor=self.executor, progress=self.progress,
+        return type(self)(model, self.data, self.settings, executor=self.executor, progress=self.hooks,
                           norms=self.G_lines, force_norm=self.GF)
 
     def with_receptances(self, ut: np.ndarray) -> "ForcedCREProblem":
@@ -487,7 +489,7 @@ class ForcedCREProblem:
             raise InputError(f"array 'ut' has shape {ut.shape}, expected ({m}, {nf * ne})")
         frf = ut.reshape(m, nf, ne).transpose(0, 2, 1)
         data = dataclasses.replace(self.data, frf=frf, quantity="displacement", std=None)
-        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.progress,
+        return type(self)(self.model, data, self.settings, executor=self.executor, progress=self.hooks,
                           norms=self.G_lines, force_norm=self.GF)
 
     def cases(self) -> "FRFCases":

@@ -14,7 +14,7 @@ from ..executors import run_all
 from ..fe.eigen import modes
 from ..measurement.modal_data import ModalData
 from ..model.model import Model
-from ..progress import modes_hook
+from ..progress import Progress, ProgressHooks
 from . import formulas
 from .checks import check_energies, check_parameters
 from .norms import measurement_norms
@@ -194,7 +194,8 @@ class CREProblem:
     executor : concurrent.futures.Executor, optional
         Runs the per-mode solves (sequential by default).
     progress : ProgressHooks or callable, optional
-        ``progress(done, total)`` (or the hooks' ``modes``) as each mode's solve finishes.
+        The hooks' ``modes`` counter ``(done, total)`` as each mode's solve finishes; a callable
+        ``progress(text)`` receives them as lines (:mod:`recalage.progress`).
 
     Examples
     --------
@@ -213,12 +214,13 @@ class CREProblem:
 
     def __init__(self, model: Model, data: ModalData, settings: CRESettings | None = None, *,
                  norms: np.ndarray | None = None, executor: Executor | None = None,
-                 progress: Callable[[int, int], None] | None = None):
+                 progress: Progress = None):
         self.model = model
         self.data = data
         self.settings = settings or CRESettings()
         self.executor = executor
-        self.progress = modes_hook(progress, data)
+        self.hooks = ProgressHooks.of(progress, legacy="modes")
+        self.progress = self.hooks.solves(data)  # the per-solve counter (done, total) or None
         check_parameters(model)
         self.Pi = data.sensors.observation(model.dofmap)
         with np.errstate(over="ignore", under="ignore"):
@@ -234,7 +236,7 @@ class CREProblem:
 
     def with_data(self, data: ModalData) -> "CREProblem":
         """The same problem with other data (e.g. after a sensor correction); norms recomputed."""
-        return CREProblem(self.model, data, self.settings, executor=self.executor, progress=self.progress)
+        return CREProblem(self.model, data, self.settings, executor=self.executor, progress=self.hooks)
 
     def _run(self, fn, values):
         """fn(system, mode, model, theta) for every mode through the executor; per-mode progress.

@@ -40,6 +40,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError, ModelError, check_array
 from ..executors import run_all
+from ..progress import ProgressHooks
 from .eigen import Modes
 from .linalg import factorize, factorize_complex
 
@@ -129,7 +130,7 @@ def _solve_frequency(K, M, C, D, F, observe, solver: str, omega: float) -> np.nd
 
 def direct_response(K, M, loads, frequencies_hz, *, C=None, D=None, observe=None, solver: str = "auto",
                     executor: Executor | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> FrequencyResponse:
+                    progress=None) -> FrequencyResponse:
     """Harmonic response by a factorisation of the dynamic stiffness at every frequency.
 
     Parameters
@@ -148,8 +149,9 @@ def direct_response(K, M, loads, frequencies_hz, *, C=None, D=None, observe=None
     solver : {"auto", "pardiso", "superlu", "dense"}
     executor : concurrent.futures.Executor, optional
         One task per frequency (sequential by default).
-    progress : callable, optional
-        ``progress(done, total)`` as frequencies complete (after the executor returns them).
+    progress : ProgressHooks or callable, optional
+        The hooks' ``frequencies`` counter ``(done, total)`` as each frequency completes; a callable
+        ``progress(text)`` receives them as lines (:mod:`recalage.progress`).
 
     Returns
     -------
@@ -162,10 +164,8 @@ def direct_response(K, M, loads, frequencies_hz, *, C=None, D=None, observe=None
     obs = None if observe is None else (sp.csr_matrix(observe) if sp.issparse(observe) else np.asarray(observe))
     task = functools.partial(_solve_frequency, K, sp.csr_matrix(M), None if C is None else sp.csr_matrix(C),
                              None if D is None else sp.csr_matrix(D), F, obs, solver)
-    out = run_all(executor, task, [(float(2 * np.pi * fk),) for fk in f])
-    if progress is not None:
-        for k in range(len(out)):
-            progress(k + 1, len(out))
+    hooks = ProgressHooks.of(progress, legacy="modes")
+    out = run_all(executor, task, [(float(2 * np.pi * fk),) for fk in f], on_done=hooks.frequencies or hooks.modes)
     return FrequencyResponse(f, np.stack(out, axis=-1))
 
 

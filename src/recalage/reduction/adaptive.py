@@ -29,6 +29,7 @@ from ..errors import InputError
 from ..fe.linalg import single_thread_blas
 from ..measurement.modal_data import ModalData, Sensors
 from ..model.model import Model
+from ..progress import ProgressHooks
 from .basis import (candidate_vectors, orthonormalize, parameter_responses, pod_extend, shifted_stiffness,
                     sparse_solver, static_responses)
 from .problem import ReducedCREProblem
@@ -112,8 +113,8 @@ class AdaptiveBasis:
         (K + s M)-norm, is represented by the basis within this relative error. None (default):
         rank truncation only (``tol``). The modes and the sensor statics are never compressed
         (their snapshot set has full numerical rank: 256 of 260 statics kept at 1e-2 on SYLDA).
-    progress : callable, optional
-        Receives one line of text per change of basis.
+    progress : ProgressHooks or callable, optional
+        One step line per change of basis (:mod:`recalage.progress`).
     executor : concurrent.futures.Executor, optional
         Solves the static responses to the sensor loads, and the responses to the pieces of the
         parameters added by :meth:`add_parameters`, in blocks on its workers
@@ -142,7 +143,7 @@ class AdaptiveBasis:
                  solver: str = "auto", rebuild_tol: float = 0.05, rebuild_modes: str = "ritz",
                  carry_parameters: bool = False, estimate_tol: float | None = None,
                  compress_tol: float | None = None,
-                 progress: Callable[[str], None] | None = None, executor=None):
+                 progress=None, executor=None):
         if rebuild_modes not in ("eigen", "ritz"):
             raise InputError(f"rebuild_modes must be 'eigen' or 'ritz', not {rebuild_modes!r}")
         self.rebuild_modes = rebuild_modes
@@ -163,7 +164,7 @@ class AdaptiveBasis:
         self.compress_tol = None if compress_tol is None else float(compress_tol)
         self.compression: list[dict] = []
         self._n_core = 0
-        self._say = progress or (lambda msg: None)
+        self._say = ProgressHooks.of(progress).say
         self.executor = executor
         self.added: list[str] = []
         self.rebuilds = 0

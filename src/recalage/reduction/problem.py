@@ -176,12 +176,12 @@ class ReducedCREProblem(CREProblem):
 
     def with_data(self, data: ModalData) -> "ReducedCREProblem":
         """The same reduced model with other data; norms recomputed on the full model."""
-        return ReducedCREProblem(self.model, data, self.settings, executor=self.executor, progress=self.progress)
+        return ReducedCREProblem(self.model, data, self.settings, executor=self.executor, progress=self.hooks)
 
     def with_model(self, model: ReducedModel) -> "ReducedCREProblem":
         """Another reduced model (e.g. an enriched basis) with the same data and norms."""
         return ReducedCREProblem(model, self.data, self.settings, norms=self.G, executor=self.executor,
-                                 progress=self.progress)
+                                 progress=self.hooks)
 
     def cost(self, values=None, *, method: str = "auto") -> CostResult:
         """J(k) and its exact gradient for the reduced functional.

@@ -25,7 +25,7 @@ import scipy.optimize as so
 
 from ..cre.problem import CREProblem
 from ..errors import InputError
-from ..progress import evaluation_hook
+from ..progress import ProgressHooks
 
 log = logging.getLogger(__name__)
 
@@ -271,10 +271,10 @@ def correct(problem: CREProblem, names, values=None, *, method: str = METHOD, ma
         log-parameters: 1e-8 is a relative change of 1e-8 of every parameter), or when the
         predicted and actual decrease of J are both below 1e-12 of J.
     progress : ProgressHooks or callable, optional
-        ``progress(n_evaluations, J, best_xi_T)`` (or the hooks' ``evaluation``) after each cost
-        evaluation.
+        The hooks' ``evaluation(n_evaluations, J, best_xi_T)`` after each cost evaluation; a
+        callable ``progress(text)`` receives them as lines (:mod:`recalage.progress`).
     """
-    progress = evaluation_hook(progress)
+    progress = ProgressHooks.of(progress, legacy="evaluation").evaluation
     if method not in METHODS:   # before any evaluation
         raise InputError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     var = _Variables.of(problem.model, names, values)

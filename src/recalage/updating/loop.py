@@ -13,6 +13,7 @@ from ..cre.problem import CREProblem, CREResult
 from ..errors import InputError, check_number
 from ..cre.forced_noise import is_forced
 from ..cre.noise import check_stated_noise
+from ..progress import Progress, ProgressHooks
 from .correct import FTOL, GTOL, METHOD, METHODS, Correction, correct
 from .identifiability import hold_for_scale
 from .localise import Localisation, correctable_parts, localise
@@ -371,7 +372,7 @@ class ProblemAdapter(Protocol):
 
 
 def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check: bool = True,
-           sensor_options: dict | None = None, progress: Callable[[str], None] | None = None,
+           sensor_options: dict | None = None, progress: Progress = None,
            adapter: ProblemAdapter | None = None,
            on_evaluation: Callable[[int, float, float], None] | None = None, noise=None,
            on_iteration: Callable[[LoopState], None] | None = None, start: LoopState | None = None) -> UpdateResult:
@@ -398,8 +399,10 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
         Check (and correct or remove) defective sensors first.
     sensor_options : dict, optional
         Keyword arguments of :func:`check_sensors`.
-    progress : callable, optional
-        Receives one line of text per step.
+    progress : ProgressHooks or callable, optional
+        One step line per step (and the sensor check's actions); the correction's evaluations go
+        to the hooks' ``evaluation`` unless ``on_evaluation`` is given (a callable ``progress(text)``
+        receives them as lines too: :mod:`recalage.progress`).
     adapter : ProblemAdapter, optional
         Before each correction ``adapter.for_correction(problem, free, values)`` gives the problem
         the correction runs on, and after it ``adapter.for_evaluation(problem, new_values)`` the
@@ -420,7 +423,9 @@ def update(problem: CREProblem, settings: UpdateSettings | None = None, *, check
         the uninterrupted run's; with an ``adapter`` the basis is the adapter's current one.
     """
     s = settings or UpdateSettings()
-    say = progress or (lambda msg: None)
+    hooks = ProgressHooks.of(progress)
+    say = hooks.say
+    on_evaluation = hooks.evaluation if on_evaluation is None else on_evaluation
     original = problem.data  # the readings before the sensor check (recheck_actions)
     problem, report = _checked(problem, check, sensor_options, say, start)
     run = _Run.begin(problem, s, report, say, noise, adapter, on_evaluation, on_iteration, sensor_options, start)
@@ -709,7 +714,8 @@ def _iterate(problem, adapter, loc: Localisation, res, values, done, s: UpdateSe
         prob = start if adapter is None else adapter.for_correction(start, tuple(free), values)
         head = ("selected " if first else f"widened (delta {d:.3g}) to ") + ", ".join(sel)
         say(f"iteration {k}: {head}; correcting {len(free)} parameter(s): {', '.join(free)}")
-        cor = correct(prob, free, values, method=s.method, ftol=s.ftol, gtol=s.gtol, progress=on_evaluation)
+        cor = correct(prob, free, values, method=s.method, ftol=s.ftol, gtol=s.gtol,
+                      progress=ProgressHooks(evaluation=on_evaluation))
         if adapter is not None:
             prob = adapter.for_evaluation(prob, cor.values)
         new = prob.evaluate(cor.values, element_maps=False)

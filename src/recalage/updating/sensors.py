@@ -18,6 +18,7 @@ import numpy as np
 
 from ..cre.problem import CREProblem, CREResult
 from ..measurement.modal_data import ModalData
+from ..progress import ProgressHooks
 
 log = logging.getLogger(__name__)
 
@@ -229,7 +230,7 @@ def model_coherent(problem: CREProblem, result: CREResult, scores: SensorScores,
 
 def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_mode: float = 15.0,
                   max_rounds: int = 10, sign_tolerance: float = 0.15, correct: bool = True,
-                  progress: Callable[[str], None] | None = None, values=None,
+                  progress=None, values=None,
                   remove: bool = True) -> SensorReport:
     """Find defective channels, diagnose them and correct or remove them.
 
@@ -316,7 +317,7 @@ def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_
                 actions.append(SensorAction((s,), "unexplained" if correct else "flagged", "removed",
                                             float("nan"), zb))
         if progress is not None:
-            progress(f"sensor check: {actions[-1].diagnosis} {'/'.join(actions[-1].sensors)} "
+            ProgressHooks.of(progress).say(f"sensor check: {actions[-1].diagnosis} {'/'.join(actions[-1].sensors)} "
                      f"{actions[-1].action}")
         scores = score_sensors(res, **kw)
     return SensorReport(initial, scores, tuple(actions), data)
