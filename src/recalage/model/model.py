@@ -304,12 +304,9 @@ class Model:
         return self.matrices["M"].assemble(th.dm[:, p])
 
     # ----------------------------------------------------------------- energies
-    def substructure_sum(self, per_piece: np.ndarray, matrix: str = "K") -> np.ndarray:
-        """Add per-piece values of one matrix into per-substructure values, shape (n_sub[, ...])."""
-        return self.matrices[matrix].substructure_sum(per_piece)
-
-    def element_energies(self, x: np.ndarray, theta: np.ndarray, matrix: str = "K") -> np.ndarray:
-        """Per-element forms sum_q theta_q x_e^H a_{e,q} x_e of one matrix, shape (n_elem[, n_vec]).
+    def element_energies(self, x: np.ndarray, theta: np.ndarray, matrix: str) -> np.ndarray:
+        """Per-element forms sum_q theta_q x_e^H a_{e,q} x_e of the affine matrix ``matrix``
+        (``"K"``, ``"M"``, ``"C"``, ``"D"``: :attr:`matrices`), shape (n_elem[, n_vec]).
 
         ``x`` is in the model's free DOF space (or reduced coordinates). Pieces without element
         matrices (imported sparse pieces) are not included.
