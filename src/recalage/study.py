@@ -1166,6 +1166,49 @@ def _toml_value(v) -> str:
     return repr(float(v)) if isinstance(v, float) else str(v)
 
 
+#: the files an exported example writes into its folder
+EXPORTED = ("study.toml", "test.npz", "test.uff")
+
+
+def _export_folder(d: Path, force: bool) -> None:
+    """The folder to export into: created; an existing file, or files of :data:`EXPORTED` already
+    there (unless ``force``), are errors naming them."""
+    if d.exists() and not d.is_dir():
+        raise InputError("is an existing file; give a directory to export into", source=str(d))
+    there = [n for n in EXPORTED if (d / n).exists()]
+    if there and not force:
+        raise InputError(f"{', '.join(there)} already there; not overwritten (give --force to replace them)",
+                         source=str(d))
+    d.mkdir(parents=True, exist_ok=True)
+
+
+def _study_lines(name: str, description: str, doc: str, test_comment: str, quantity: str,
+                 extra: list[str] = ()) -> list[str]:
+    """The lines of an exported example's study.toml up to its ``[settings]`` header (``extra``
+    tables before [sensors])."""
+    return [
+        f"# recalage study: example '{name}' ({description})",
+        f"# Edit the sources to use your own model and test; see {doc}.",
+        "", "[study]", f"name = {_toml_value(name)}", "",
+        "[model]", 'source = "example"', f"example = {_toml_value(name)}", 'length_unit = "m"', "",
+        "[test]", f'source = "npz"            # {test_comment}',
+        'path = "test.npz"', f"quantity = {_toml_value(quantity)}", 'length_unit = "m"', "",
+        *extra,
+        "[sensors]", "exclude = []             # e.g. [\"10\"] to drop a defective sensor", "",
+        "[settings]",
+    ]
+
+
+def _write_study(d: Path, lines: list[str], settings: StudySettings, keys) -> list[Path]:
+    """study.toml: ``lines`` (up to ``[settings]``), the ``keys`` of the settings, an [outputs] table."""
+    from .io.atomic import write_text
+
+    lines = lines + [f"{k} = {_toml_value(getattr(settings, k))}" for k in keys]
+    lines += ["", "[outputs]", 'directory = "results"', "json = true", "csv = true", "vtk = true", ""]
+    write_text(d / "study.toml", "\n".join(lines))
+    return [d / n for n in EXPORTED]
+
+
 def export_example(name: str, directory: str | os.PathLike, *, force: bool = False) -> list[Path]:
     """Write a bundled example as a study file plus its data files (atomically, never overwriting inputs).
 
@@ -1186,7 +1229,7 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
         UFF 15 + 55, for other tools).
     """
     from .examples.registry import load_example
-    from .io.atomic import atomic_path, write_text
+    from .io.atomic import atomic_path
     from .io.uff import write_uff
 
     ex = load_example(name)
@@ -1195,14 +1238,7 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
     if hasattr(ex.data, "n_excitations"):
         return _export_frf_example(ex, Path(directory), force)
     d = Path(directory)
-    if d.exists() and not d.is_dir():
-        raise InputError("is an existing file; give a directory to export into", source=str(d))
-    names = ("study.toml", "test.npz", "test.uff")
-    there = [n for n in names if (d / n).exists()]
-    if there and not force:
-        raise InputError(f"{', '.join(there)} already there; not overwritten (give --force to replace them)",
-                         source=str(d))
-    d.mkdir(parents=True, exist_ok=True)
+    _export_folder(d, force)
     data = ex.data
     s = data.sensors
     with atomic_path(d / "test.npz") as tmp:
@@ -1211,58 +1247,27 @@ def export_example(name: str, directory: str | os.PathLike, *, force: bool = Fal
                      sensor_nodes=s.nodes, sensor_directions=s.directions, sensor_rotational=s.rotational)
     write_uff(d / "test.uff", data, model=ex.model)
     settings = StudySettings(update=ex.update or UpdateSettings())
-    lines = [
-        f"# recalage study: example '{name}' ({ex.description})",
-        "# Edit the sources to use your own model and test; see docs/study-file.md.",
-        "", "[study]", f"name = {_toml_value(name)}", "",
-        "[model]", 'source = "example"', f"example = {_toml_value(name)}", 'length_unit = "m"', "",
-        "[test]", 'source = "npz"            # exact data; test.uff holds the same modes (UFF 15 + 55)',
-        'path = "test.npz"', f"quantity = {_toml_value(data.quantity)}", 'length_unit = "m"', "",
-        "[sensors]", "exclude = []             # e.g. [\"10\"] to drop a defective sensor", "",
-        "[settings]",
-    ]
-    for k in ("r", "gamma", "norm", "delta", "xi_0", "max_iterations", "min_progress"):
-        lines.append(f"{k} = {_toml_value(getattr(settings, k))}")
-    lines += ["", "[outputs]", 'directory = "results"', "json = true", "csv = true", "vtk = true", ""]
-    write_text(d / "study.toml", "\n".join(lines))
-    return [d / "study.toml", d / "test.npz", d / "test.uff"]
+    lines = _study_lines(name, ex.description, "docs/study-file.md",
+                         "exact data; test.uff holds the same modes (UFF 15 + 55)", data.quantity)
+    return _write_study(d, lines, settings, ("r", "gamma", "norm", "delta", "xi_0", "max_iterations", "min_progress"))
 
 
 def _export_frf_example(ex, d: Path, force: bool) -> list[Path]:
     """An FRF example as study.toml, test.npz (every measured line, exact, with the noise std) and
     test.uff (the same FRFs as UFF 15 + 58); ``[frequencies] select = "auto"`` picks the example's lines."""
-    from .io.atomic import write_text
     from .io.frf_files import write_frf_npz
     from .io.uff_frf import write_frf_uff
 
-    names = ("study.toml", "test.npz", "test.uff")
-    if d.exists() and not d.is_dir():
-        raise InputError("is an existing file; give a directory to export into", source=str(d))
-    there = [n for n in names if (d / n).exists()]
-    if there and not force:
-        raise InputError(f"{', '.join(there)} already there; not overwritten (give --force to replace them)",
-                         source=str(d))
-    d.mkdir(parents=True, exist_ok=True)
+    _export_folder(d, force)
     full = ex.measured if ex.measured is not None else ex.data
     write_frf_npz(d / "test.npz", full)
     dm = ex.model.dofmap
     nodes = np.unique(np.concatenate([full.sensors.nodes, full.excitations.nodes]))
     write_frf_uff(d / "test.uff", full, {int(n): dm.coords[dm.node_index(n)[0]] for n in nodes})
     settings = StudySettings(update=ex.update or UpdateSettings())
-    lines = [
-        f"# recalage study: example '{ex.name}' ({ex.description})",
-        "# Edit the sources to use your own model and test; see docs/study-file.md (FRF studies).",
-        "", "[study]", f"name = {_toml_value(ex.name)}", "",
-        "[model]", 'source = "example"', f"example = {_toml_value(ex.name)}", 'length_unit = "m"', "",
-        "[test]", 'source = "npz"            # exact FRFs with their noise std; test.uff holds the same (UFF 15 + 58)',
-        'path = "test.npz"', f"quantity = {_toml_value(full.quantity)}", 'length_unit = "m"', "",
-        "[frequencies]", 'select = "auto"          # resonances and half-power points; or "all", or [f1, f2, ...] Hz',
-        "",
-        "[sensors]", "exclude = []             # e.g. [\"10\"] to drop a defective sensor", "",
-        "[settings]",
-    ]
-    for k in ("r", "gamma", "norm", "delta", "xi_0", "max_iterations", "min_progress", "cumulative", "prune"):
-        lines.append(f"{k} = {_toml_value(getattr(settings, k))}")
-    lines += ["", "[outputs]", 'directory = "results"', "json = true", "csv = true", "vtk = true", ""]
-    write_text(d / "study.toml", "\n".join(lines))
-    return [d / "study.toml", d / "test.npz", d / "test.uff"]
+    lines = _study_lines(ex.name, ex.description, "docs/study-file.md (FRF studies)",
+                         "exact FRFs with their noise std; test.uff holds the same (UFF 15 + 58)", full.quantity,
+                         ["[frequencies]", 'select = "auto"          # resonances and half-power points; or "all", '
+                          'or [f1, f2, ...] Hz', ""])
+    return _write_study(d, lines, settings, ("r", "gamma", "norm", "delta", "xi_0", "max_iterations", "min_progress",
+                                             "cumulative", "prune"))
