@@ -126,6 +126,9 @@ def test_a_text_callable_gets_lines_from_every_progress_argument():
     got.clear()
     check_sensors(CREProblem(ex.model, ex.data), progress=got.append)
     assert any(line.startswith("sensor check: gain 10") for line in got)
+    steps = []
+    check_sensors(CREProblem(ex.model, ex.data), progress=ProgressHooks(step=steps.append))  # as the CLI gives it
+    assert [line for line in got if line.startswith("sensor check")] == steps
     got.clear()
     update(CREProblem(ex.model, ex.data), UpdateSettings(max_iterations=1), progress=got.append)
     assert any(line.startswith("iteration 1") for line in got) and any(line.startswith("correction: ") for line in got)

@@ -265,15 +265,16 @@ def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_
     initial = score_sensors(res, **kw)
     scores = initial
     actions: list[SensorAction] = []
+    say = ProgressHooks.of(progress).say  # one line per action (recalage.progress)
     left: set = set()  # unexplained outliers kept as they are (remove=False)
     frf = getattr(res, "sensor_noise", None) is not None
     for _ in range(max_rounds):
         out = tuple(o for o in scores.outliers if o not in left)
         if frf and out:   # FRFs: a neighbourhood misfitting alike is the model's error, not the channels'
             coherent = model_coherent(cur, res, scores, out, **kw)
-            if coherent and progress is not None:
-                progress(f"sensor check: {', '.join(sorted(coherent))} misfit like their neighbours "
-                         "(a model error there, not a channel fault): left as they are")
+            if coherent:
+                say(f"sensor check: {', '.join(sorted(coherent))} misfit like their neighbours "
+                    "(a model error there, not a channel fault): left as they are")
             left |= coherent
             out = tuple(o for o in out if o not in coherent)
         if not out:
@@ -316,9 +317,7 @@ def check_sensors(problem: CREProblem, *, z_threshold: float = 6.0, z_threshold_
                 res = cur.evaluate(values, n_model_modes=0, element_maps=False)
                 actions.append(SensorAction((s,), "unexplained" if correct else "flagged", "removed",
                                             float("nan"), zb))
-        if progress is not None:
-            ProgressHooks.of(progress).say(f"sensor check: {actions[-1].diagnosis} {'/'.join(actions[-1].sensors)} "
-                     f"{actions[-1].action}")
+        say(f"sensor check: {actions[-1].diagnosis} {'/'.join(actions[-1].sensors)} {actions[-1].action}")
         scores = score_sensors(res, **kw)
     return SensorReport(initial, scores, tuple(actions), data)
 
