@@ -211,11 +211,26 @@ def table(runs) -> str:
                    f"[{r.floor_low:.3f}-{r.floor_high:.3f}] / {r.oracle:.3f} | {r.stop} ({r.iterations}) | "
                    f"{r.seconds:.0f} | {'; '.join(r.notes) or '-'} |")
     for dof, rs in by.items():
-        out.append(f"| **{rs[0].n_dof}, {len(rs)} runs** | | {sum(r.channels_exact for r in rs)}/{len(rs)} | "
-                   f"{sum(r.planted_within_5 for r in rs)}/{sum(r.planted_n for r in rs)} | "
-                   f"{sum(r.planted_in for r in rs)}/{sum(r.planted_n for r in rs)} | "
-                   f"{sum(r.unplanted_out for r in rs)} | | | | |")
+        n_p = sum(r.planted_n for r in rs)
+        out.append(f"| **{rs[0].n_dof}, {len(rs)} runs** | | {rate(sum(r.channels_exact for r in rs), len(rs))} | "
+                   f"{rate(sum(r.planted_within_5 for r in rs), n_p)} | {rate(sum(r.planted_in for r in rs), n_p)} | "
+                   f"{sum(r.unplanted_out for r in rs)} | {sum(r.xi_T <= r.floor_high for r in rs)}/{len(rs)} "
+                   f"at or below the floor's band top | "
+                   f"{sum(r.stop == 'converged' for r in rs)}/{len(rs)} converged | | |")
     return "\n".join(out)
+
+
+def rate(k: int, n: int) -> str:
+    """``k/n = p % (low-high)``: the rate with its 95 % (Clopper-Pearson) binomial interval."""
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from coverage import binomial_interval  # noqa: PLC0415 - the sibling study
+
+    if n == 0:
+        return "0/0"
+    lo, hi = binomial_interval(k, n)
+    return f"{k}/{n} = {100 * k / n:.0f} % ({100 * lo:.0f}-{100 * hi:.0f})"
 
 
 def main(argv=None):

@@ -46,3 +46,14 @@ def test_a_wrong_channel_set_is_not_exact(tmp_path):
     r = rs.score_result(p, seed=1)
     assert not r.channels_exact and "channels ['A', 'B', 'C']" in r.notes
     assert "WRONG" in rs.line(r)
+
+
+def test_the_table_gives_each_size_its_rates_with_binomial_intervals(tmp_path):
+    p = tmp_path / "result.json"
+    p.write_text(json.dumps(_result()))
+    good = rs.score_result(p, seed=1)
+    p.write_text(json.dumps(_result(defective_sensors=["A"])))
+    bad = rs.score_result(p, seed=2)
+    total = rs.table([good, bad]).splitlines()[-1]
+    # channels 1 of 2 runs (Clopper-Pearson 1.3-98.7 %), planted in interval 2 of 6 parameters (4.3-77.7 %)
+    assert "| 1/2 = 50 % (1-99) |" in total and "| 2/6 = 33 % (4-78) |" in total and "| 2 |" in total
