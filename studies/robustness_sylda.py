@@ -89,7 +89,7 @@ def sylda_run(dof: int, seed: int, *, settings=None, progress=None, tol: float =
     seconds = time.perf_counter() - t0
     names = model.parameter_names
     truth = dict(zip(names, ex.truth.values))
-    final = res.final.values
+    final = res.final.parameters  # name -> value (Iteration.values is the array)
     planted = dict(ex.planted["parameters"])
     unc = res.uncertainty
     iv = unc.to_dict() if unc is not None else {}
