@@ -132,7 +132,8 @@ def sylda_run(dof: int, seed: int, *, settings=None, progress=None, tol: float =
     # the oracle: the truth on the same sensor-handled data and norms, on a basis rebuilt there
     v_true = ex.truth.values
     oracle = basis.for_evaluation(res.problem, v_true).evaluate(v_true, n_model_modes=0, element_maps=False).xi_T
-    run = SyldaRun(int(dof), int(model.n_dof), int(seed), exact, found, len(planted), within, pin, uout, float(res.final.xi_T),
+    run = SyldaRun(int(dof), int(model.n_dof), int(seed), bool(exact), found, len(planted), int(within), int(pin),
+                   int(uout), float(res.final.xi_T),
                    float(nf.value), float(nf.low), float(nf.high), str(nf.source), float(oracle), res.stop_reason,
                    len(res.iterations) - 1, seconds, errors, intervals, unpl, notes)
     del np
@@ -253,6 +254,8 @@ def main(argv=None):
         return
     if a.table:
         rs = [SyldaRun(**json.loads(x)) for f in a.table for x in open(f) if x.strip()]
+        for r in rs:  # counts saved as floats by older runs
+            r.planted_within_5, r.planted_in, r.unplanted_out = int(r.planted_within_5), int(r.planted_in), int(r.unplanted_out)
         print(table(sorted(rs, key=lambda r: (r.dof, SEEDS.index(r.seed) if r.seed in SEEDS else r.seed))))
         return
     runs = []
