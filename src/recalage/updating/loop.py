@@ -524,9 +524,12 @@ def _rounds(run: _Run, check: bool, stopped: str | None) -> str:
         reason = stopped or _iterations(run, stopped, reason)
         if reason == "max iterations" and run.res.xi_T <= run.xi_0:
             reason = "converged"
-        if not (check and s.final_sensor_check and round_ == 0 and len(run.its) > 1 and reason == "converged"):
+        if not (check and s.final_sensor_check and round_ == 0 and len(run.its) > 1):
             break
-        if not _final_sensor_check(run):
+        if reason == "converged":
+            if not _final_sensor_check(run):
+                break
+        elif reason != "no progress" or not _restore_first_actions(run):
             break
     return reason
 
@@ -601,6 +604,22 @@ def _final_sensor_check(run: _Run) -> bool:
     last = run.its[-1]
     run.its[-1] = dataclasses.replace(last, result=run.res, reason=last.reason + "; then the final sensor check "
                                       "against the updated model handled " + ", ".join(handled))
+    return True
+
+
+def _restore_first_actions(run: _Run) -> bool:
+    """After a plateau ("no progress"): only the first check's actions tested again at the updated
+    model (no new channel flagged: the model's own remaining error would look like faults next to
+    it); True when a channel was restored, and the iterations go on with its readings back.
+    """
+    handled = _recheck_first_actions(run)
+    if not handled:
+        return False
+    run.res = run.problem.evaluate(run.values, element_maps=False)
+    run.retarget()
+    last = run.its[-1]
+    run.its[-1] = dataclasses.replace(last, result=run.res, reason=last.reason + "; then the first sensor "
+                                      "check's actions tested against the updated model: " + ", ".join(handled))
     return True
 
 
