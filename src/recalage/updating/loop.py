@@ -599,11 +599,7 @@ def _final_sensor_check(run: _Run) -> bool:
         run.problem = run.problem.with_data(rep2.data)
         run.report = _merge_reports(run.report, rep2)
         handled += ["/".join(a.sensors) for a in rep2.actions]
-    run.res = run.problem.evaluate(run.values, element_maps=False)
-    run.retarget()
-    last = run.its[-1]
-    run.its[-1] = dataclasses.replace(last, result=run.res, reason=last.reason + "; then the final sensor check "
-                                      "against the updated model handled " + ", ".join(handled))
+    _re_evaluated(run, "the final sensor check against the updated model handled " + ", ".join(handled))
     return True
 
 
@@ -615,12 +611,17 @@ def _restore_first_actions(run: _Run) -> bool:
     handled = _recheck_first_actions(run)
     if not handled:
         return False
+    _re_evaluated(run, "the first sensor check's actions tested against the updated model: " + ", ".join(handled))
+    return True
+
+
+def _re_evaluated(run: _Run, note: str) -> None:
+    """The model evaluated again on the changed data, the targets with it, and the last iteration's
+    reason extended by ``note``."""
     run.res = run.problem.evaluate(run.values, element_maps=False)
     run.retarget()
     last = run.its[-1]
-    run.its[-1] = dataclasses.replace(last, result=run.res, reason=last.reason + "; then the first sensor "
-                                      "check's actions tested against the updated model: " + ", ".join(handled))
-    return True
+    run.its[-1] = dataclasses.replace(last, result=run.res, reason=f"{last.reason}; then {note}")
 
 
 def _recheck_first_actions(run: _Run) -> list[str]:
